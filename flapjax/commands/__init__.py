@@ -1,0 +1,1 @@
+"""Subcommands of the ``flapjax`` CLI (see :mod:`flapjax.cli`)."""

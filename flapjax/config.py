@@ -1,0 +1,269 @@
+"""Config loading: TOML -> validated, SI-unit Python values.
+
+This is the only place where units are converted. A schema is a nested ``dict``
+whose leaves are :class:`Field` objects (or ``[schema]`` for an array of
+tables). Values in a TOML file may be bare numbers, in the unit the field
+documents, or strings with explicit units (``"47 mm"``, ``"0.0588 N*m/rad"``),
+converted with `pint`.
+
+User errors raise :class:`ConfigError`, which the CLI turns into a single line
+``error: FILE: KEY: PROBLEM`` and exit code 2.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import difflib
+import functools
+import hashlib
+import json
+import os
+import tomllib
+from pathlib import Path
+from typing import Any, Callable
+
+__all__ = [
+    "ConfigError",
+    "Field",
+    "configs_dir",
+    "default_config_path",
+    "load_toml",
+    "deep_merge",
+    "validate",
+    "config_hash",
+    "to_si",
+]
+
+
+class ConfigError(Exception):
+    """A user error in a config: names the file, the dotted key and the problem."""
+
+    def __init__(self, file: str | os.PathLike | None, key: str | None, problem: str):
+        self.file = str(file) if file is not None else "<config>"
+        self.key = key or "<root>"
+        self.problem = problem
+        super().__init__(f"{self.file}: {self.key}: {problem}")
+
+
+@functools.lru_cache(maxsize=1)
+def _ureg():
+    import pint
+
+    ureg = pint.UnitRegistry()
+    return ureg
+
+
+def to_si(value: Any, unit: str | None, si: str | None, *, file=None, key=None) -> float:
+    """Convert a bare number (in ``unit``) or a string with units to ``si``.
+
+    Arguments:
+        value: a number, or a string such as ``"47 mm"``.
+        unit: the unit a bare number is read in (``None``: dimensionless).
+        si: the SI unit to convert to (``None``: same as ``unit``).
+
+    Returns:
+        The magnitude in ``si`` as a Python float.
+    """
+    if isinstance(value, bool):
+        raise ConfigError(file, key, f"expected a number, got boolean {value!r}")
+    ureg = _ureg()
+    target = si if si is not None else unit
+    if isinstance(value, (int, float)):
+        if unit is None or target is None or unit == target:
+            return float(value)
+        return float(ureg.Quantity(float(value), unit).to(target).magnitude)
+    if isinstance(value, str):
+        try:
+            q = ureg.Quantity(value)
+        except Exception:
+            raise ConfigError(file, key, f"cannot parse {value!r} as a number with units")
+        if isinstance(q, (int, float)):
+            return to_si(float(q), unit, si, file=file, key=key)
+        if q.unitless:
+            return to_si(float(q.magnitude), unit, si, file=file, key=key)
+        if target is None:
+            if not q.dimensionless:
+                raise ConfigError(file, key, f"expected a dimensionless number, got {value!r}")
+            return float(q.to("dimensionless").magnitude)
+        try:
+            return float(q.to(target).magnitude)
+        except Exception:
+            raise ConfigError(
+                file, key, f"units of {value!r} are not compatible with {unit or target}"
+            )
+    raise ConfigError(file, key, f"expected a number, got {type(value).__name__} {value!r}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Field:
+    """One config leaf.
+
+    Arguments:
+        kind: ``float``, ``int``, ``str``, ``bool`` or ``list`` (list of floats).
+        default: the default value (``REQUIRED`` if the key must be given).
+        unit: unit of a bare number in the file (documentation and conversion).
+        si: SI unit the value is converted to (defaults to ``unit``).
+        positive: value must be > 0.
+        nonnegative: value must be >= 0.
+        min, max: inclusive bounds (in SI units).
+        choices: allowed values for ``str`` fields.
+        doc: one-line description for the config reference.
+    """
+
+    kind: type = float
+    default: Any = None
+    unit: str | None = None
+    si: str | None = None
+    positive: bool = False
+    nonnegative: bool = False
+    min: float | None = None
+    max: float | None = None
+    choices: tuple | None = None
+    doc: str = ""
+    required: bool = False
+
+    def parse(self, value, *, file, key):
+        if self.kind is str:
+            if not isinstance(value, str):
+                raise ConfigError(file, key, f"expected a string, got {value!r}")
+            if self.choices is not None and value not in self.choices:
+                raise ConfigError(file, key, f"must be one of {list(self.choices)}, got {value!r}")
+            return value
+        if self.kind is bool:
+            if not isinstance(value, bool):
+                raise ConfigError(file, key, f"expected true or false, got {value!r}")
+            return value
+        if self.kind is list:
+            if not isinstance(value, list) or not value:
+                raise ConfigError(file, key, f"expected a non-empty list of numbers, got {value!r}")
+            return [self._check(to_si(v, self.unit, self.si, file=file, key=key), file, key) for v in value]
+        if self.kind is int:
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise ConfigError(file, key, f"expected an integer, got {value!r}")
+            return int(self._check(value, file, key))
+        x = to_si(value, self.unit, self.si, file=file, key=key)
+        return self._check(x, file, key)
+
+    def _check(self, x, file, key):
+        import math
+
+        if not math.isfinite(x):
+            raise ConfigError(file, key, f"must be finite, got {x!r}")
+        if self.positive and not x > 0:
+            raise ConfigError(file, key, f"must be positive, got {x:g}")
+        if self.nonnegative and not x >= 0:
+            raise ConfigError(file, key, f"must be non-negative, got {x:g}")
+        if self.min is not None and x < self.min:
+            raise ConfigError(file, key, f"must be >= {self.min:g}, got {x:g}")
+        if self.max is not None and x > self.max:
+            raise ConfigError(file, key, f"must be <= {self.max:g}, got {x:g}")
+        return x
+
+
+def configs_dir() -> Path:
+    """The folder of shipped configs (``$FLAPJAX_CONFIGS`` or the repo's ``configs/``)."""
+    env = os.environ.get("FLAPJAX_CONFIGS")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parent.parent / "configs"
+
+
+def default_config_path(name: str) -> Path:
+    """Path of a shipped config by stem, e.g. ``"zhang2017"``."""
+    p = configs_dir() / f"{name}.toml"
+    if not p.exists():
+        raise ConfigError(p, None, "shipped default config not found (is flapjax installed with `pip install -e .`?)")
+    return p
+
+
+def load_toml(path: str | os.PathLike) -> dict:
+    """Read a TOML file; a missing file or a syntax error is a :class:`ConfigError`."""
+    path = Path(path)
+    if not path.exists():
+        raise ConfigError(path, None, "file not found")
+    try:
+        with open(path, "rb") as f:
+            return tomllib.load(f)
+    except tomllib.TOMLDecodeError as e:
+        raise ConfigError(path, None, f"invalid TOML: {e}")
+    except (OSError, UnicodeDecodeError) as e:
+        raise ConfigError(path, None, f"cannot read: {e}")
+
+
+def deep_merge(base: dict, override: dict) -> dict:
+    """Merge ``override`` into a copy of ``base``; tables merge, everything else replaces."""
+    out = copy.deepcopy(base)
+    for k, v in override.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def _suggest(key: str, options) -> str:
+    m = difflib.get_close_matches(key, list(options), n=1, cutoff=0.6)
+    return f" (did you mean {m[0]!r}?)" if m else ""
+
+
+def validate(raw: dict, schema: dict, *, file=None, prefix: str = "") -> dict:
+    """Validate ``raw`` against ``schema`` and convert to SI.
+
+    Arguments:
+        raw: the parsed TOML table (defaults already merged in, if wanted).
+        schema: nested dict of :class:`Field`, sub-schemas, or ``[schema]`` for an
+            array of tables.
+        file: the file name used in error messages.
+
+    Returns:
+        A nested dict with every schema key present (defaults filled in), in SI.
+    """
+    if not isinstance(raw, dict):
+        raise ConfigError(file, prefix.rstrip(".") or None, f"expected a table, got {raw!r}")
+    out = {}
+    for k in raw:
+        if k not in schema:
+            raise ConfigError(file, prefix + str(k), "unknown key" + _suggest(str(k), schema))
+    for k, spec in schema.items():
+        key = prefix + k
+        if isinstance(spec, Field):
+            if k in raw:
+                out[k] = spec.parse(raw[k], file=file, key=key)
+            elif spec.required:
+                raise ConfigError(file, key, "missing required key")
+            else:
+                out[k] = spec.default
+        elif isinstance(spec, list):
+            (sub,) = spec
+            if k not in raw:
+                raise ConfigError(file, key, "missing required key")
+            items = raw[k]
+            if not isinstance(items, list) or not items:
+                raise ConfigError(file, key, "expected a non-empty array of tables")
+            out[k] = [validate(it, sub, file=file, prefix=f"{key}[{i}].") for i, it in enumerate(items)]
+        elif isinstance(spec, dict):
+            out[k] = validate(raw.get(k, {}), spec, file=file, prefix=key + ".")
+        else:  # pragma: no cover - schema bug
+            raise TypeError(f"bad schema entry at {key}")
+    return out
+
+
+def config_hash(resolved: dict) -> str:
+    """A stable SHA-256 of a resolved config (for provenance)."""
+    blob = json.dumps(resolved, sort_keys=True, default=str).encode()
+    return hashlib.sha256(blob).hexdigest()
+
+
+def schema_reference(schema: dict, prefix: str = "") -> list[tuple[str, str, str, str]]:
+    """Rows (key, unit, default, doc) documenting a schema, for README and ``config show``."""
+    rows = []
+    for k, spec in schema.items():
+        key = prefix + k
+        if isinstance(spec, Field):
+            rows.append((key, spec.unit or "-", "required" if spec.required else repr(spec.default), spec.doc))
+        elif isinstance(spec, list):
+            rows.extend(schema_reference(spec[0], key + "[]."))
+        else:
+            rows.extend(schema_reference(spec, key + "."))
+    return rows
