@@ -1,0 +1,142 @@
+"""Figures of Zhang & Deng (2017) from a :class:`~flapjax.results.Study` (matplotlib, Agg).
+
+- :func:`fig8` frequency responses (amplitude, velocity amplitude, mean lift) per wing,
+  simulated on both grids with the analytic curves of eq. (31) overlaid;
+- :func:`fig9` characteristic frequencies and lifts per wing;
+- :func:`fig11cd` simulated peak frequency against the corrected (eqs. (31)+(34)) and
+  linear-theory predictions;
+- :func:`fig7d` predicted against simulated amplitude at ω_n and ω_p.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["fig7d", "fig8", "fig9", "fig11cd", "save_all"]
+
+
+def fig8(study):
+    names = study.problem.names
+    W = len(names)
+    fig, axes = plt.subplots(3, W, figsize=(2.6 * W, 7.5), sharex=True, squeeze=False)
+    rows = [
+        ("amplitude_rad", "theory_amplitude_rad", np.degrees, "stroke amplitude [deg]"),
+        ("velocity_amplitude_rad_s", "theory_velocity_rad_s", lambda x: x, "velocity amplitude [rad/s]"),
+        ("lift_mean_N", "theory_lift_N", lambda x: 1e3 * x, "mean lift [mN]"),
+    ]
+    f_fine, f_paper = np.asarray(study.fine.frequency_hz), np.asarray(study.paper.frequency_hz)
+    fn = np.asarray(study.characteristics.prediction.omega_n) / (2 * np.pi)
+    for j, name in enumerate(names):
+        for i, (m, th, conv, label) in enumerate(rows):
+            ax = axes[i, j]
+            ax.plot(f_fine, conv(np.asarray(getattr(study.fine.sim, m))[j]), "r-", lw=1.2, label="simulation (0.1 Hz)")
+            ax.plot(f_paper, conv(np.asarray(getattr(study.paper.sim, m))[j]), "ro", ms=3, label="simulation (paper grid)")
+            ax.plot(f_fine, conv(np.asarray(getattr(study.fine, th))[j]), "b--", lw=1, label="analytic, eq. (31)")
+            ax.axvline(fn[j], color="k", lw=0.6, ls=":")
+            if j == 0:
+                ax.set_ylabel(label)
+            if i == 0:
+                ax.set_title(f"wing #{name}")
+            if i == 2:
+                ax.set_xlabel("frequency [Hz]")
+            ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=6)
+    fig.suptitle("Fig. 8: frequency responses at %.3g %s" % (study.problem.amplitude, "V" if study.problem.actuator.drive == "voltage" else "A"))
+    fig.tight_layout()
+    return fig
+
+
+def _per_wing(ax, names, series, ylabel):
+    x = np.arange(1, len(names) + 1)
+    for label, y, style in series:
+        ax.plot(x, y, style, label=label, ms=5)
+    ax.set_xticks(x, names)
+    ax.set_xlabel("wing")
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+
+
+def fig9(study):
+    rows = study.wings()
+    names = [r["name"] for r in rows]
+    g = lambda k: np.array([r[k] for r in rows])
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
+    _per_wing(
+        a,
+        names,
+        [
+            ("natural freq. (theory)", g("f_natural_hz"), "ks-"),
+            ("peak freq. (sim.)", g("f_peak_amplitude_hz"), "bo-"),
+            ("max.-velocity freq. (sim.)", g("f_max_velocity_hz"), "g^-"),
+            ("max.-lift freq. (sim.)", g("f_max_lift_hz"), "rv-"),
+        ],
+        "frequency [Hz]",
+    )
+    a.set_title("Fig. 9(a): characteristic frequencies")
+    c = study.characteristics
+    _per_wing(
+        b,
+        names,
+        [
+            ("lift at peak freq.", 1e3 * g("lift_at_peak_amplitude_N"), "bo-"),
+            ("lift at max.-velocity freq.", 1e3 * np.asarray(c.at_max_velocity.lift_mean_N), "g^-"),
+            ("max. lift", 1e3 * g("max_lift_N"), "rv-"),
+        ],
+        "mean lift [mN]",
+    )
+    b.set_title("Fig. 9(b): lifts")
+    fig.tight_layout()
+    return fig
+
+
+def fig11cd(study):
+    rows = study.wings()
+    names = [r["name"] for r in rows]
+    g = lambda k: np.array([r[k] for r in rows])
+    fig, ax = plt.subplots(figsize=(6, 4))
+    _per_wing(
+        ax,
+        names,
+        [
+            ("simulated peak", g("f_peak_amplitude_hz"), "ko-"),
+            ("corrected, eqs. (31)+(34)", g("f_peak_corrected_hz"), "rs--"),
+            ("linear, ω_n√(1−2ξ²)", g("f_peak_linear_hz"), "b^:"),
+            ("natural", g("f_natural_hz"), "g.-"),
+        ],
+        "frequency [Hz]",
+    )
+    ax.set_title("Fig. 11(d): peak frequencies, simulation vs prediction")
+    fig.tight_layout()
+    return fig
+
+
+def fig7d(study):
+    rows = study.wings()
+    names = [r["name"] for r in rows]
+    g = lambda k: np.array([r[k] for r in rows])
+    fig, (a, b) = plt.subplots(2, 1, figsize=(6, 6), sharex=True)
+    _per_wing(a, names, [("simulated", g("amplitude_at_natural_deg"), "ko-"), ("eq. (38)", g("amplitude_at_natural_predicted_deg"), "rs--")], "A at ω_n [deg]")
+    _per_wing(b, names, [("simulated", g("amplitude_at_peak_deg"), "ko-"), ("eqs. (31)+(34)", g("amplitude_at_peak_predicted_deg"), "rs--")], "A at ω_p [deg]")
+    a.set_title("Fig. 7(d): predicted and simulated amplitudes")
+    fig.tight_layout()
+    return fig
+
+
+def save_all(study, out) -> list[Path]:
+    """Write fig7d, fig8, fig9 and fig11cd PNGs into ``out``; returns the paths."""
+    out = Path(out)
+    paths = []
+    for name, fn in (("fig7d_amplitudes", fig7d), ("fig8_frequency_response", fig8), ("fig9_characteristic", fig9), ("fig11cd_peak_frequencies", fig11cd)):
+        fig = fn(study)
+        p = out / f"{name}.png"
+        fig.savefig(p, dpi=110)
+        plt.close(fig)
+        paths.append(p)
+    return paths
