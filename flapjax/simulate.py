@@ -169,7 +169,7 @@ def _solve(s: System, V, Omega, opts: SimOptions, B_l=None, save_dense: bool = F
     two_pi = 2 * jnp.pi
     T_end = two_pi * opts.cycles
     n = opts.samples_per_cycle
-    ts_last = T_end - two_pi + two_pi * jnp.arange(n + 1) / n  # last cycle, both ends
+    ts_last = T_end - two_pi + two_pi * jnp.arange(n + 1, dtype=jnp.float64) / n  # last cycle, both ends
     ts = jnp.concatenate([jnp.array([T_end - 2 * two_pi]), ts_last])
     adjoint = dfx.ForwardMode() if opts.adjoint == "forward" else dfx.RecursiveCheckpointAdjoint()
     sol = dfx.diffeqsolve(
@@ -213,8 +213,8 @@ def simulate(s: System, V, Omega, opts: SimOptions = SimOptions(), B_l=None) -> 
     h = 2 * jnp.pi / opts.samples_per_cycle
     A = _hermite_max(phi, f[:, 0], h)
     Av = _hermite_max(phi_dot, f[:, 1], h)
-    c1 = jnp.mean(phi * jnp.exp(-1j * taus)) * 2
-    ph = jnp.angle(c1)
+    # phase of the fundamental: φ ≈ |c₁| cos(τ + arg c₁)
+    ph = jnp.arctan2(-jnp.mean(phi * jnp.sin(taus)), jnp.mean(phi * jnp.cos(taus)))
     settle = jnp.max(jnp.abs(means_last - means_prev) / (jnp.abs(means_last) + 1e-300))
     lift = s.lift_gain * phi_dot2
     out = jnp.stack([A, Av, ph, lift, p_el, p_aero, p_mech])

@@ -117,18 +117,12 @@ def offset_correction(span_m, chord_m, r1_hat, r2_hat, r3_hat, offset_m):
     return Rp, cp, m1, jnp.sqrt(m2), jnp.cbrt(m3)
 
 
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(64)
-_GL_X = 0.5 * (_GL_X + 1.0)  # nodes on [0, 1]
-_GL_W = 0.5 * _GL_W
-
-
 class PlanformWing(eqx.Module):
     """A parametric planform c(r) = c_scale · ξ^(p−1) (1 − ξ)^(q−1), ξ = r/R_w.
 
     This is Ellington's beta-distribution planform; ``p = q = 1`` is a
-    rectangle. The chord scale is set so that the mean chord equals ``chord_m``.
-    The tip is integrable for any p, q > 0 via Gauss-Legendre quadrature with 64
-    nodes (exact to ~1e-12 for p, q ≥ 1; use p, q ≥ 1 for full accuracy).
+    rectangle. The chord scale is set so that the mean chord equals ``chord_m``;
+    the moments are the beta function's closed forms (exact, differentiable).
 
     Fields:
         span_m: R_w (root to tip, before the offset correction).
@@ -155,16 +149,23 @@ class PlanformWing(eqx.Module):
         return xi ** (self.p - 1) * (1 - xi) ** (self.q - 1)
 
     def chord_at(self, r_m):
-        """c(r) in metres, mean chord ``chord_m`` over [0, R_w]."""
-        norm = jnp.sum(_GL_W * self.shape(_GL_X))
-        return self.chord_m * self.shape(r_m / self.span_m) / norm
+        """c(r) in metres, mean chord ``chord_m`` over [0, R_w] (normalised by B(p, q))."""
+        p, q = self.p, self.q
+        beta = jnp.exp(jax.scipy.special.gammaln(p) + jax.scipy.special.gammaln(q) - jax.scipy.special.gammaln(p + q))
+        return self.chord_m * self.shape(r_m / self.span_m) / beta
 
     def moments(self):
-        """(r̂1, r̂2, r̂3) about the wing root, by quadrature of c(r) r^k."""
-        s = self.shape(_GL_X)
-        m0 = jnp.sum(_GL_W * s)
-        m = [jnp.sum(_GL_W * s * _GL_X**k) / m0 for k in (1, 2, 3)]
-        return m[0], jnp.sqrt(m[1]), jnp.cbrt(m[2])
+        """(r̂1, r̂2, r̂3) about the wing root.
+
+        ∫₀¹ ξ^k c dξ / ∫₀¹ c dξ = B(p+k, q)/B(p, q) for the beta planform, so the
+        moments are exact rational functions of p, q (no quadrature error, smooth
+        gradients even where the tip behaves like (1−ξ)^(q−1) with q < 2).
+        """
+        p, q = self.p, self.q
+        m1 = p / (p + q)
+        m2 = m1 * (p + 1) / (p + q + 1)
+        m3 = m2 * (p + 2) / (p + q + 2)
+        return m1, jnp.sqrt(m2), jnp.cbrt(m3)
 
     def to_wing(self) -> Wing:
         """The offset-corrected summary :class:`Wing` (eqs. (1), (2))."""
