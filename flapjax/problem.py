@@ -81,7 +81,10 @@ SCHEMA = {
         "paper_step": Field(float, 1.0, unit="Hz", positive=True, doc="coarse (paper) grid spacing"),
     },
     "simulation": {
-        "model": Field(str, "nonlinear", choices=("nonlinear", "linear"), doc="eq. (11) or eq. (39)"),
+        "method": Field(str, "harmonic", choices=("harmonic", "transient"), doc="periodic steady state by harmonic balance, or transient integration"),
+        "harmonics": Field(int, 10, min=1, max=200, doc="odd harmonics kept by the harmonic balance"),
+        "quadrature": Field(int, 32, min=4, max=1000, doc="Gauss nodes per half cycle (harmonic balance)"),
+        "model": Field(str, "nonlinear", choices=("nonlinear", "linear"), doc="eq. (11) or eq. (39) (linear: transient only)"),
         "cycles": Field(int, 16, min=3, max=100000, doc="drive cycles per point"),
         "steps_per_cycle": Field(int, 256, min=16, max=100000, doc="Tsit5 steps per cycle (fixed stepping)"),
         "samples_per_cycle": Field(int, 256, min=16, max=100000, doc="dense samples of the last cycle"),
@@ -213,6 +216,9 @@ def problem_from_dict(raw: dict, file: str | os.PathLike = "<config>") -> Proble
     wings = stack([_wing(w, file, i) for i, w in enumerate(cfg["wings"])])
     sim = cfg["simulation"]
     opts = SimOptions(
+        method=sim["method"],
+        harmonics=sim["harmonics"],
+        quadrature=sim["quadrature"],
         model=sim["model"],
         cycles=sim["cycles"],
         samples_per_cycle=sim["samples_per_cycle"],

@@ -1,4 +1,8 @@
-"""Time-domain simulation of the resonant actuator with diffrax (Zhang & Deng eqs. (11), (39)).
+"""Steady states of the resonant actuator (Zhang & Deng eqs. (11), (39)).
+
+By default the periodic steady state is solved directly by harmonic balance
+(:mod:`flapjax.periodic`); ``SimOptions(method="transient")`` integrates in time
+with diffrax instead, as described below, and is the reference it is tested against.
 
 The ODE is integrated in the drive phase τ = Ωt, so every drive frequency uses
 the same interval [0, 2π n_cycles] and vmapped batches stay in lock-step. The
@@ -32,6 +36,12 @@ class SimOptions(eqx.Module):
     """Static simulation options.
 
     Fields:
+        method: ``"harmonic"`` (default: the periodic steady state of eq. (11) solved
+            directly by harmonic balance, :mod:`flapjax.periodic`) or ``"transient"``
+            (integrate ``cycles`` drive cycles with diffrax and read the last one — the
+            reference the harmonic balance is tested against). The linear model (39)
+            always uses the transient path.
+        harmonics, quadrature: harmonic-balance resolution (odd harmonics kept, Gauss nodes).
         model: ``"nonlinear"`` (eq. (11)) or ``"linear"`` (eq. (39), B_l fixed at
             its ω_n value unless ``linear_damping`` is given per call).
         cycles: number of drive cycles integrated.
@@ -47,6 +57,7 @@ class SimOptions(eqx.Module):
         steps_per_cycle: step count per drive cycle for fixed stepping.
     """
 
+    method: str = eqx.field(static=True, default="harmonic")
     model: str = eqx.field(static=True, default="nonlinear")
     cycles: int = eqx.field(static=True, default=16)
     samples_per_cycle: int = eqx.field(static=True, default=256)
@@ -58,6 +69,14 @@ class SimOptions(eqx.Module):
     adjoint: str = eqx.field(static=True, default="checkpoint")
     stepping: str = eqx.field(static=True, default="fixed")
     steps_per_cycle: int = eqx.field(static=True, default=256)
+    harmonics: int = eqx.field(static=True, default=10)
+    quadrature: int = eqx.field(static=True, default=32)
+
+    def __check_init__(self):
+        if self.method not in ("harmonic", "transient"):
+            raise ValueError(f"method must be 'harmonic' or 'transient', got {self.method!r}")
+        if self.model not in ("nonlinear", "linear"):
+            raise ValueError(f"model must be 'nonlinear' or 'linear', got {self.model!r}")
 
 
 class SteadyState(eqx.Module):
@@ -67,7 +86,8 @@ class SteadyState(eqx.Module):
     (max φ̇), phase_rad (phase of φ's fundamental relative to u = V cos Ωt),
     lift_mean_N, power_electrical_W, power_aero_W, power_mechanical_W (K_u u φ̇ −
     B_s1 φ̇², the power delivered to the wing), efficiency (aero/electrical),
-    settle (relative change of the cycle means between the last two cycles),
+    settle (transient: relative change of the cycle means between the last two
+    cycles; harmonic balance: the relative Galerkin residual),
     status (:class:`~flapjax.status.Status` code).
     """
 
@@ -200,6 +220,22 @@ def simulate(s: System, V, Omega, opts: SimOptions = SimOptions(), B_l=None) -> 
         A :class:`SteadyState`. Vmap over any argument for batches.
     """
     Omega = jnp.asarray(Omega, dtype=jnp.float64)
+    if opts.method == "harmonic" and opts.model == "nonlinear":
+        from .periodic import HarmonicOptions, steady_state_harmonic
+
+        r = steady_state_harmonic(s, V, Omega, HarmonicOptions(harmonics=opts.harmonics, quadrature=opts.quadrature))
+        return SteadyState(
+            amplitude_rad=r["amplitude_rad"],
+            velocity_amplitude_rad_s=r["velocity_amplitude_rad_s"],
+            phase_rad=r["phase_rad"],
+            lift_mean_N=r["lift_mean_N"],
+            power_electrical_W=r["power_electrical_W"],
+            power_aero_W=r["power_aero_W"],
+            power_mechanical_W=r["power_mechanical_W"],
+            efficiency=r["efficiency"],
+            settle=r["residual"],
+            status=r["status"],
+        )
     sol, ts, B_l = _solve(s, V, Omega, opts, B_l)
     ys = sol.ys  # (n + 2, 6): [start of penultimate cycle, last cycle samples...]
     y_prev, y_a, y_b = ys[0], ys[1], ys[-1]

@@ -61,9 +61,17 @@ def test_analytic_gradients(fhz):
     _check(lambda x: fun(x, 3), _x0(3))
 
 
-@pytest.mark.parametrize("fhz", [None, 26.0])
-def test_simulated_gradients(fhz):
-    fun = _metrics(frequency_hz=fhz, method="simulated", opts=SimOptions(cycles=12))
+@pytest.mark.parametrize(
+    "fhz,opts",
+    [
+        (None, SimOptions()),  # harmonic balance, implicit adjoint (the default)
+        (26.0, SimOptions()),
+        (None, SimOptions(method="transient", cycles=12)),  # diffrax, checkpointed reverse mode
+    ],
+    ids=["harmonic-locked", "harmonic-26Hz", "transient-locked"],
+)
+def test_simulated_gradients(fhz, opts):
+    fun = _metrics(frequency_hz=fhz, method="simulated", opts=opts)
     _check(lambda x: fun(x, 6), _x0(6))
 
 
@@ -71,7 +79,7 @@ def test_simulated_and_analytic_gradients_agree_at_natural_frequency():
     # Physics cross-check: at ω_n both paths give nearly the same sensitivities of lift.
     x0 = _x0(0)
     ga = jax.grad(lambda x: _metrics()(x, 0)[0])(x0)
-    gs = jax.grad(lambda x: _metrics(method="simulated", opts=SimOptions(cycles=12))(x, 0)[0])(x0)
+    gs = jax.grad(lambda x: _metrics(method="simulated")(x, 0)[0])(x0)
     assert float(gs.amplitude) == pytest.approx(float(ga.amplitude), rel=0.05)
     # Eq. (38): A_n ω_n, hence the lift at ω_n, does not depend on K_s at all; the nonlinear
     # model agrees to a small elasticity (d ln F / d ln K_s).

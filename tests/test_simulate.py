@@ -12,7 +12,7 @@ from flapjax.status import Status
 
 from zd_fixtures import system
 
-OPTS = SimOptions()
+OPTS = SimOptions(method="transient")
 sim = jax.jit(simulate, static_argnames=("opts",))
 
 
@@ -58,7 +58,7 @@ def test_steady_state_matches_solve_ivp(i, f_hz, drive):
     V = 6.0 if drive == "voltage" else 0.6
     W = float(rz.natural_frequency(s)) if f_hz is None else 2 * np.pi * f_hz
     # current drive has almost no electrical damping (B_s1 = η N² B_m): it settles more slowly
-    opts = OPTS if drive == "voltage" else SimOptions(cycles=48)
+    opts = OPTS if drive == "voltage" else SimOptions(method="transient", cycles=48)
     r = sim(s, V, W, opts)
     amp, vamp, lift, pel, paero = _scipy_steady(s, V, W, opts.cycles, drive)
     assert int(r.status) == Status.OK
@@ -85,7 +85,7 @@ def test_linear_model_39_at_natural_frequency_is_exact(i):
     # in quadrature with the input (∠G = −π/2), and its velocity amplitude is A_n ω_n.
     s = system(i)
     W = float(rz.natural_frequency(s))
-    r = sim(s, 6.0, W, SimOptions(model="linear", cycles=30))
+    r = sim(s, 6.0, W, SimOptions(method="transient", model="linear", cycles=30))
     An = float(rz.amplitude_natural(s, 6.0))
     assert int(r.status) == Status.OK
     assert float(r.amplitude_rad) == pytest.approx(An, rel=1e-8)
@@ -97,28 +97,28 @@ def test_linear_model_off_resonance_matches_transfer_function():
     s = system(3)
     W = 2 * np.pi * 25.0
     Bl = float(linear_damping_39(s, 6.0))
-    r = sim(s, 6.0, W, SimOptions(model="linear", cycles=30))
+    r = sim(s, 6.0, W, SimOptions(method="transient", model="linear", cycles=30))
     G = float(s.K_u) / abs(float(s.K_s) - float(s.J_s) * W**2 + 1j * Bl * W)
     assert float(r.amplitude_rad) == pytest.approx(6.0 * G, rel=1e-8)
 
 
 def test_unsettled_response_is_flagged():
     s = system(4)
-    r = sim(s, 6.0, 2 * np.pi * 30.0, SimOptions(cycles=3, initial="rest"))
+    r = sim(s, 6.0, 2 * np.pi * 30.0, SimOptions(method="transient", cycles=3, initial="rest"))
     assert int(r.status) == Status.NOT_CONVERGED
     assert float(r.settle) > 1e-6
 
 
 def test_solver_failure_is_flagged_not_nan():
     s = system(4)
-    r = sim(s, 6.0, 2 * np.pi * 30.0, SimOptions(stepping="adaptive", max_steps=20))
+    r = sim(s, 6.0, 2 * np.pi * 30.0, SimOptions(method="transient", stepping="adaptive", max_steps=20))
     assert int(r.status) == Status.MAX_STEPS
 
 
 def test_adaptive_and_fixed_stepping_agree():
     s = system(2)
     W = 2 * np.pi * 29.0
-    a = sim(s, 6.0, W, SimOptions(stepping="adaptive", rtol=1e-11, atol=1e-11))
+    a = sim(s, 6.0, W, SimOptions(method="transient", stepping="adaptive", rtol=1e-11, atol=1e-11))
     b = sim(s, 6.0, W, OPTS)
     assert float(a.amplitude_rad) == pytest.approx(float(b.amplitude_rad), rel=1e-7)
     assert float(a.lift_mean_N) == pytest.approx(float(b.lift_mean_N), rel=1e-7)
@@ -132,3 +132,44 @@ def test_amplitude_at_natural_frequency_within_2pct_of_eq38_all_wings():
     An = jax.vmap(lambda s_: rz.amplitude_natural(s_, 6.0))(s)
     assert np.all(np.asarray(r.status) == Status.OK)
     assert np.max(np.abs(np.asarray(r.amplitude_rad / An) - 1)) < 0.02
+
+
+@pytest.mark.parametrize("i,f_hz", [(0, 20.0), (0, None), (9, None), (9, 45.0), (5, 28.0)])
+@pytest.mark.parametrize("drive", ["voltage", "current"])
+def test_harmonic_balance_matches_solve_ivp(i, f_hz, drive):
+    # The default steady-state solver (harmonic balance) against the independent scipy transient,
+    # run long enough to settle.
+    s = system(i, drive)
+    V = 6.0 if drive == "voltage" else 0.6
+    W = float(rz.natural_frequency(s)) if f_hz is None else 2 * np.pi * f_hz
+    r = sim(s, V, W, SimOptions())
+    amp, vamp, lift, pel, paero = _scipy_steady(s, V, W, 48, drive)
+    assert int(r.status) == Status.OK
+    assert float(r.amplitude_rad) == pytest.approx(amp, rel=1e-6)
+    assert float(r.lift_mean_N) == pytest.approx(lift, rel=1e-6)
+    assert float(r.power_electrical_W) == pytest.approx(pel, rel=1e-6)
+    assert float(r.power_aero_W) == pytest.approx(paero, rel=1e-6)
+    assert float(r.velocity_amplitude_rad_s) == pytest.approx(vamp, rel=1e-5)
+    # the Galerkin solution conserves energy exactly: input power = aerodynamic dissipation
+    assert float(r.power_mechanical_W) == pytest.approx(float(r.power_aero_W), rel=1e-9)
+
+
+def test_harmonic_balance_matches_transient_on_the_paper_grid():
+    from zd_fixtures import table1
+
+    p = table1()
+    s = p.systems()
+    f = jnp.asarray(p.paper_frequency_hz)
+    run = lambda o: jax.jit(jax.vmap(lambda s_: jax.vmap(lambda f_: simulate(s_, 6.0, 2 * jnp.pi * f_, o))(f)))(s)
+    hb, tr = run(SimOptions()), run(SimOptions(method="transient", cycles=24, steps_per_cycle=512))
+    assert np.all(np.asarray(hb.status) == Status.OK) and np.all(np.asarray(tr.status) == Status.OK)
+    for m in ["amplitude_rad", "velocity_amplitude_rad_s", "lift_mean_N"]:
+        assert np.max(np.abs(np.asarray(getattr(hb, m)) / np.asarray(getattr(tr, m)) - 1)) < 1e-5, m
+
+
+def test_harmonic_balance_flags_a_non_converged_solve():
+    from flapjax.periodic import HarmonicOptions, solve_harmonics
+
+    s = system(3)
+    _, st, _ = jax.jit(lambda: solve_harmonics(s, 6.0, 2 * np.pi * 30.0, HarmonicOptions(max_steps=1)))()
+    assert int(st) == Status.NOT_CONVERGED

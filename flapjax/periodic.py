@@ -1,0 +1,222 @@
+"""Periodic steady states of eq. (11) by harmonic balance, differentiated implicitly.
+
+Under u = V cos(Ωt) the steady response of Zhang & Deng eq. (11) is periodic in
+τ = Ωt and, because |φ̇|φ̇ is odd and the forcing has only the first harmonic,
+contains only odd harmonics (φ(τ + π) = −φ(τ)):
+
+    φ(τ) = Σ_{k = 1, 3, 5, ...} a_k cos kτ + b_k sin kτ.
+
+The coefficients solve the Galerkin residual of eq. (11) on the retained
+harmonics: linear terms exactly, the quadratic damping by Gauss-Legendre
+quadrature between the zeros of φ̇ (where it is smooth). Newton's method (optimistix) starts from the analytic
+first-harmonic estimate of eq. (31) with the linear-model phase, so there is
+no transient at all; derivatives of the solution come from the implicit function
+theorem (``optimistix.ImplicitAdjoint``), not from unrolling the iterations.
+
+Mean lift and the mean powers follow exactly from the harmonics (Parseval);
+the amplitude is the maximum of the reconstructed cycle (cubic Hermite
+refinement between dense samples), as in Sec. IV-D.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from . import resonance as rz
+from .actuator import System
+from .status import Status
+
+__all__ = ["HarmonicOptions", "solve_harmonics", "reconstruct", "steady_state_harmonic"]
+
+
+class HarmonicOptions(eqx.Module):
+    """Static options of the harmonic-balance solver.
+
+    Fields:
+        harmonics: number of odd harmonics kept (1, 3, ..., 2H−1).
+        quadrature: Gauss-Legendre nodes on the half cycle between zero crossings of φ̇.
+        rtol, atol: Newton tolerances on the coefficients.
+        max_steps: Newton iteration limit (exceeding it: status ``not_converged``).
+        residual_tol: relative residual above which a solution is ``not_converged``.
+    """
+
+    harmonics: int = eqx.field(static=True, default=10)
+    quadrature: int = eqx.field(static=True, default=32)
+    rtol: float = eqx.field(static=True, default=1e-12)
+    atol: float = eqx.field(static=True, default=1e-12)
+    max_steps: int = eqx.field(static=True, default=40)
+    residual_tol: float = eqx.field(static=True, default=1e-9)
+
+
+def _odd(H: int):
+    return 2.0 * jnp.arange(H, dtype=jnp.float64) + 1.0
+
+
+def _velocity_zero(c, H: int):
+    """A zero of dφ/dτ (start of a half cycle of constant sign), by Newton from the first harmonic."""
+    k = _odd(H)
+    a, b = c[:H], c[H:]
+    t = jnp.arctan2(b[0], a[0])  # b₁ cos τ − a₁ sin τ = 0
+
+    def step(t, _):
+        d1 = jnp.sum(k * (b * jnp.cos(k * t) - a * jnp.sin(k * t)))
+        d2 = -jnp.sum(k**2 * (a * jnp.cos(k * t) + b * jnp.sin(k * t)))
+        return t - d1 / jnp.where(d2 != 0, d2, 1.0), None
+
+    t, _ = jax.lax.scan(step, t, None, length=8)
+    return t
+
+
+@functools.lru_cache(maxsize=None)
+def _gauss_half(H: int, Q: int):
+    """Constant Gauss-Legendre nodes x on [0, π], weights, and cos(kx), sin(kx) for odd k."""
+    x, w = np.polynomial.legendre.leggauss(Q)
+    x = 0.5 * np.pi * (x + 1.0)
+    k = 2.0 * np.arange(H) + 1.0
+    return x, 0.5 * np.pi * w, np.cos(np.outer(x, k)), np.sin(np.outer(x, k))
+
+
+def _rotate(c, t, H: int):
+    """Coefficients of φ(t + x) as a series in x (rotate harmonic k by kt)."""
+    k = _odd(H)
+    a, b = c[:H], c[H:]
+    ct, st = jnp.cos(k * t), jnp.sin(k * t)
+    return a * ct + b * st, b * ct - a * st
+
+
+def _half_cycle_velocity(c, Omega, H: int, Q: int):
+    """φ̇ at the Gauss nodes of the half cycle [τ_z, τ_z + π] between zeros of φ̇, with the nodes.
+
+    The boundary terms of d/dc vanish (the integrands are ∝ φ̇² there), so τ_z is
+    treated as a constant for differentiation.
+    """
+    tz = jax.lax.stop_gradient(_velocity_zero(c, H))
+    x, w, Cx, Sx = _gauss_half(H, Q)
+    ar, br = _rotate(c, tz, H)
+    k = _odd(H)
+    v = Omega * (jnp.asarray(Cx) @ (k * br) - jnp.asarray(Sx) @ (k * ar))
+    return v, tz, jnp.asarray(w), jnp.asarray(Cx), jnp.asarray(Sx)
+
+
+def _residual(c, args):
+    """Galerkin residual of eq. (11) on the odd harmonics, scaled by K_u V (dimensionless).
+
+    Linear terms are projected exactly; the quadratic damping B_s2|φ̇|φ̇ by
+    Gauss-Legendre quadrature on a half cycle between zeros of φ̇ (the integrand is
+    smooth there, so the quadrature converges exponentially; the half-wave
+    symmetry φ(τ+π) = −φ(τ) gives the other half). The quadrature runs in the
+    shifted variable x = τ − τ_z with constant node matrices, and the projections
+    are rotated back.
+    """
+    s, V, Omega, H, Q = args
+    k = _odd(H)
+    a, b = c[:H], c[H:]
+    stiff = s.K_s - s.J_s * Omega**2 * k**2
+    lin_a = stiff * a + s.B_s1 * Omega * k * b
+    lin_b = stiff * b - s.B_s1 * Omega * k * a
+    lin_a = lin_a.at[0].add(-s.K_u * V)
+    v, tz, w, Cx, Sx = _half_cycle_velocity(c, Omega, H, Q)
+    f = (2 / jnp.pi) * w * s.B_s2 * jnp.abs(v) * v
+    pa, pb = f @ Cx, f @ Sx  # projections on cos kx, sin kx
+    ct, st = jnp.cos(k * tz), jnp.sin(k * tz)
+    # cos k(x + t) = cos kx cos kt − sin kx sin kt ; sin k(x + t) = sin kx cos kt + cos kx sin kt
+    nl_a = pa * ct - pb * st
+    nl_b = pb * ct + pa * st
+    return jnp.concatenate([lin_a + nl_a, lin_b + nl_b]) / (s.K_u * V)
+
+
+def initial_coefficients(s: System, V, Omega, H: int):
+    """First-harmonic start from eq. (31) and the linear-model phase: φ = A cos(τ + ∠G)."""
+    A = rz.amplitude(Omega, s, V)
+    ph = rz.phase(A, Omega, s)
+    a = jnp.zeros(H).at[0].set(A * jnp.cos(ph))
+    b = jnp.zeros(H).at[0].set(-A * jnp.sin(ph))
+    return jnp.concatenate([a, b])
+
+
+def solve_harmonics(s: System, V, Omega, opts: HarmonicOptions = HarmonicOptions()):
+    """Harmonic-balance coefficients (a_1, a_3, ..., b_1, b_3, ...) of the steady state.
+
+    Returns:
+        ``(coefficients, status, relative_residual)``; differentiable (implicit adjoint).
+    """
+    Omega = jnp.asarray(Omega, dtype=jnp.float64)
+    V = jnp.asarray(V, dtype=jnp.float64)
+    H, Q = opts.harmonics, opts.quadrature
+    c0 = initial_coefficients(s, V, Omega, H)
+    sol = optx.root_find(
+        _residual,
+        optx.Newton(rtol=opts.rtol, atol=opts.atol),
+        c0,
+        args=(s, V, Omega, H, Q),
+        throw=False,
+        max_steps=opts.max_steps,
+        adjoint=optx.ImplicitAdjoint(),
+    )
+    c = sol.value
+    res = jnp.max(jnp.abs(_residual(jax.lax.stop_gradient(c), (s, V, Omega, H, Q))))
+    # the half-cycle quadrature assumes φ̇ changes sign exactly twice per cycle
+    tau = 2 * jnp.pi * jnp.arange(128, dtype=jnp.float64) / 128
+    d1 = reconstruct(jax.lax.stop_gradient(c), tau, H)[1]
+    two_crossings = jnp.sum(jnp.sign(d1) != jnp.sign(jnp.roll(d1, 1))) == 2
+    ok = two_crossings & (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(c)) & (res < opts.residual_tol)
+    bad = jnp.where(jnp.all(jnp.isfinite(c)), Status.NOT_CONVERGED, Status.UNSTABLE)
+    return c, jnp.where(ok, Status.OK, bad).astype(jnp.int32), res
+
+
+def reconstruct(c, tau, H: int):
+    """φ, dφ/dτ, d²φ/dτ² at phases ``tau`` from the coefficients."""
+    k = 2.0 * jnp.arange(H, dtype=jnp.float64) + 1.0
+    a, b = c[:H], c[H:]
+    ck, sk = jnp.cos(jnp.outer(tau, k)), jnp.sin(jnp.outer(tau, k))
+    phi = ck @ a + sk @ b
+    d1 = ck @ (k * b) - sk @ (k * a)
+    d2 = -(ck @ (k**2 * a) + sk @ (k**2 * b))
+    return phi, d1, d2
+
+
+def steady_state_harmonic(s: System, V, Omega, opts: HarmonicOptions = HarmonicOptions(), samples: int = 256):
+    """Steady-state metrics from the harmonic-balance solution (same fields as the transient path).
+
+    Returns:
+        ``dict`` with amplitude_rad, velocity_amplitude_rad_s, phase_rad, lift_mean_N,
+        power_electrical_W, power_aero_W, power_mechanical_W, efficiency, residual, status.
+    """
+    from .simulate import _hermite_max
+
+    H = opts.harmonics
+    c, status, res = solve_harmonics(s, V, Omega, opts)
+    a, b = c[:H], c[H:]
+    k = 2.0 * jnp.arange(H, dtype=jnp.float64) + 1.0
+    tau = 2 * jnp.pi * jnp.arange(samples, dtype=jnp.float64) / samples
+    phi, d1, d2 = reconstruct(c, tau, H)
+    h = 2 * jnp.pi / samples
+    A = _hermite_max(phi, d1, h)
+    Av = Omega * _hermite_max(d1, d2, h)
+    v2 = Omega**2 * jnp.sum(k**2 * (a**2 + b**2)) / 2  # mean φ̇² (Parseval)
+    u_v = V * Omega * b[0] / 2  # mean u φ̇
+    if s.drive == "voltage":
+        p_el = V**2 / (2 * s.R_a) - s.K_a * s.N_g * u_v / s.R_a
+    else:
+        p_el = s.R_a * V**2 / 2 + s.K_a * s.N_g * u_v
+    p_mech = s.K_u * u_v - s.B_s1 * v2
+    vq, _, wq, _, _ = _half_cycle_velocity(c, Omega, H, opts.quadrature)
+    p_aero = s.B_s2 * jnp.sum(wq * jnp.abs(vq) ** 3) / jnp.pi  # mean |φ̇|³ over a half cycle
+    return dict(
+        amplitude_rad=A,
+        velocity_amplitude_rad_s=Av,
+        phase_rad=jnp.arctan2(-b[0], a[0]),
+        lift_mean_N=s.lift_gain * v2,
+        power_electrical_W=p_el,
+        power_aero_W=p_aero,
+        power_mechanical_W=p_mech,
+        efficiency=p_aero / p_el,
+        residual=res,
+        status=status,
+    )
