@@ -14,8 +14,8 @@ no transient at all; derivatives of the solution come from the implicit function
 theorem (``optimistix.ImplicitAdjoint``), not from unrolling the iterations.
 
 Mean lift and the mean powers follow exactly from the harmonics (Parseval);
-the amplitude is the maximum of the reconstructed cycle (cubic Hermite
-refinement between dense samples), as in Sec. IV-D.
+the stroke and velocity amplitudes are the maxima of the cycle (Sec. IV-D),
+located by Newton on the series.
 """
 
 from __future__ import annotations
@@ -58,19 +58,53 @@ def _odd(H: int):
     return 2.0 * jnp.arange(H, dtype=jnp.float64) + 1.0
 
 
-def _velocity_zero(c, H: int):
-    """A zero of dφ/dτ (start of a half cycle of constant sign), by Newton from the first harmonic."""
+def _deriv(c, t, H: int, order: int):
+    """d^order φ/dτ^order at phase t (scalar), from the coefficients."""
     k = _odd(H)
     a, b = c[:H], c[H:]
-    t = jnp.arctan2(b[0], a[0])  # b₁ cos τ − a₁ sin τ = 0
+    # d^n/dτ^n of cos kτ = k^n cos(kτ + nπ/2); of sin kτ = k^n sin(kτ + nπ/2)
+    shift = order * jnp.pi / 2
+    return jnp.sum(k**order * (a * jnp.cos(k * t + shift) + b * jnp.sin(k * t + shift)))
+
+
+def _zero_of_derivative(c, H: int, order: int, t0):
+    """A zero of d^order φ/dτ^order near ``t0``, by Newton (8 iterations)."""
 
     def step(t, _):
-        d1 = jnp.sum(k * (b * jnp.cos(k * t) - a * jnp.sin(k * t)))
-        d2 = -jnp.sum(k**2 * (a * jnp.cos(k * t) + b * jnp.sin(k * t)))
-        return t - d1 / jnp.where(d2 != 0, d2, 1.0), None
+        f = _deriv(c, t, H, order)
+        df = _deriv(c, t, H, order + 1)
+        return t - f / jnp.where(df != 0, df, 1.0), None
 
-    t, _ = jax.lax.scan(step, t, None, length=8)
+    t, _ = jax.lax.scan(step, t0, None, length=8)
     return t
+
+
+def _velocity_zero(c, H: int):
+    """A zero of dφ/dτ (a stroke reversal), from the first-harmonic guess b₁ cos τ − a₁ sin τ = 0."""
+    return _zero_of_derivative(c, H, 1, jnp.arctan2(c[H], c[0]))
+
+
+def _acceleration_zero(c, H: int):
+    """A zero of d²φ/dτ² (mid-stroke), from the first-harmonic guess a₁ cos τ + b₁ sin τ = 0."""
+    return _zero_of_derivative(c, H, 2, jnp.arctan2(-c[0], c[H]))
+
+
+@functools.lru_cache(maxsize=None)
+def _sample_basis(H: int, n: int):
+    tau = 2 * np.pi * np.arange(n) / n
+    k = 2.0 * np.arange(H) + 1.0
+    return np.cos(np.outer(tau, k)), np.sin(np.outer(tau, k)), k
+
+
+def _sign_changes(c, H: int, order: int, n: int = 128):
+    """Number of sign changes of d^order φ/dτ^order over one cycle (n samples)."""
+    C, S, k = (jnp.asarray(x) for x in _sample_basis(H, n))
+    a, b = c[:H], c[H:]
+    if order == 1:
+        d = C @ (k * b) - S @ (k * a)
+    else:
+        d = -(C @ (k**2 * a) + S @ (k**2 * b))
+    return jnp.sum(jnp.sign(d) != jnp.sign(jnp.roll(d, 1)))
 
 
 @functools.lru_cache(maxsize=None)
@@ -161,11 +195,11 @@ def solve_harmonics(s: System, V, Omega, opts: HarmonicOptions = HarmonicOptions
     )
     c = sol.value
     res = jnp.max(jnp.abs(_residual(jax.lax.stop_gradient(c), (s, V, Omega, H, Q))))
-    # the half-cycle quadrature assumes φ̇ changes sign exactly twice per cycle
-    tau = 2 * jnp.pi * jnp.arange(128, dtype=jnp.float64) / 128
-    d1 = reconstruct(jax.lax.stop_gradient(c), tau, H)[1]
-    two_crossings = jnp.sum(jnp.sign(d1) != jnp.sign(jnp.roll(d1, 1))) == 2
-    ok = two_crossings & (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(c)) & (res < opts.residual_tol)
+    # the half-cycle quadrature and the extrema assume one stroke reversal and one
+    # mid-stroke per half cycle: φ̇ and φ̈ each change sign exactly twice per cycle
+    cs = jax.lax.stop_gradient(c)
+    simple = (_sign_changes(cs, H, 1) == 2) & (_sign_changes(cs, H, 2) == 2)
+    ok = simple & (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(c)) & (res < opts.residual_tol)
     bad = jnp.where(jnp.all(jnp.isfinite(c)), Status.NOT_CONVERGED, Status.UNSTABLE)
     return c, jnp.where(ok, Status.OK, bad).astype(jnp.int32), res
 
@@ -181,24 +215,26 @@ def reconstruct(c, tau, H: int):
     return phi, d1, d2
 
 
-def steady_state_harmonic(s: System, V, Omega, opts: HarmonicOptions = HarmonicOptions(), samples: int = 256):
+def steady_state_harmonic(s: System, V, Omega, opts: HarmonicOptions = HarmonicOptions()):
     """Steady-state metrics from the harmonic-balance solution (same fields as the transient path).
+
+    The stroke amplitude is |φ| at the stroke reversal (φ̇ = 0) and the velocity
+    amplitude |φ̇| at mid-stroke (φ̈ = 0), both located by Newton on the series;
+    by the half-wave symmetry these are the maxima over the cycle (Sec. IV-D).
 
     Returns:
         ``dict`` with amplitude_rad, velocity_amplitude_rad_s, phase_rad, lift_mean_N,
         power_electrical_W, power_aero_W, power_mechanical_W, efficiency, residual, status.
     """
-    from .simulate import _hermite_max
-
     H = opts.harmonics
     c, status, res = solve_harmonics(s, V, Omega, opts)
     a, b = c[:H], c[H:]
-    k = 2.0 * jnp.arange(H, dtype=jnp.float64) + 1.0
-    tau = 2 * jnp.pi * jnp.arange(samples, dtype=jnp.float64) / samples
-    phi, d1, d2 = reconstruct(c, tau, H)
-    h = 2 * jnp.pi / samples
-    A = _hermite_max(phi, d1, h)
-    Av = Omega * _hermite_max(d1, d2, h)
+    k = _odd(H)
+    t_rev = jax.lax.stop_gradient(_velocity_zero(c, H))
+    t_mid = jax.lax.stop_gradient(_acceleration_zero(c, H))
+    # (the extremum locations are stationary points: their sensitivities drop out)
+    A = jnp.abs(_deriv(c, t_rev, H, 0))
+    Av = Omega * jnp.abs(_deriv(c, t_mid, H, 1))
     v2 = Omega**2 * jnp.sum(k**2 * (a**2 + b**2)) / 2  # mean φ̇² (Parseval)
     u_v = V * Omega * b[0] / 2  # mean u φ̇
     if s.drive == "voltage":

@@ -51,7 +51,7 @@ def _shard(tree):
     return jax.device_put(tree, NamedSharding(mesh, P("batch")))
 
 
-def batch_simulate(s: System, V, Omega, opts: SimOptions = SimOptions(), *, chunk: int = 2048, progress=None) -> SteadyState:
+def batch_simulate(s: System, V, Omega, opts: SimOptions = SimOptions(), *, chunk: int = 8192, progress=None) -> SteadyState:
     """Simulate a flat batch of (system, drive, frequency) elements.
 
     The batch is split into chunks of a fixed size (the last one padded), so one
@@ -67,9 +67,9 @@ def batch_simulate(s: System, V, Omega, opts: SimOptions = SimOptions(), *, chun
     """
     n = int(jnp.shape(Omega)[0])
     ndev = jax.device_count()
-    # fixed-size chunks: the next power of two >= n (capped at ``chunk``), a multiple of
-    # the device count, so that repeated calls reuse one compilation
-    size = 1 << max(0, (n - 1).bit_length())
+    # fixed-size chunks: n rounded up to a multiple of 256 (capped at ``chunk``) and of the
+    # device count, so that repeated calls of one size reuse one compilation
+    size = -(-n // 256) * 256
     chunk = min(chunk, size)
     chunk = -(-chunk // ndev) * ndev
     outs = []
@@ -114,7 +114,7 @@ def analytic_curves(s: System, V, Omega):
     return jax.vmap(lambda s_, v_: jax.vmap(lambda w_: one(s_, v_, w_))(Omega))(s, V)
 
 
-def sweep(s: System, V, frequency_hz, opts: SimOptions = SimOptions(), *, chunk: int = 2048, progress=None) -> SweepResult:
+def sweep(s: System, V, frequency_hz, opts: SimOptions = SimOptions(), *, chunk: int = 8192, progress=None) -> SweepResult:
     """Frequency sweep of a batch of systems.
 
     Arguments:

@@ -87,3 +87,27 @@ def test_simulated_and_analytic_gradients_agree_at_natural_frequency():
     k = float(x0.stiffness_N_m_rad)
     assert abs(float(ga.stiffness_N_m_rad)) * k / lift < 1e-12
     assert abs(float(gs.stiffness_N_m_rad)) * k / lift < 0.01
+
+
+def test_gradient_of_summed_lift_over_a_batched_sweep():
+    """Issue-3 style: d(Σ_wings Σ_freqs lift)/d(every wing's K_s, N_g, R_w, c̄), FD to 1e-5."""
+    p = table1()
+    idx = np.array([0, 4, 9])
+    wings = jax.tree.map(lambda a: a[idx], p.wings)
+    f = jnp.array([20.0, 26.5, 33.0, 41.0])
+    x0 = jax.vmap(lambda w: DesignVariables.from_base(w, p.actuator, p.amplitude))(wings)
+
+    def total(x):
+        one = lambda x_, w_: jax.vmap(lambda f_: evaluate(x_, w_, p.actuator, p.aero, frequency_hz=f_, method="simulated").lift_mean_N)(f)
+        return jnp.sum(jax.vmap(one)(x, wings))
+
+    g = jax.jit(jax.grad(total))(x0)
+    F = jax.jit(total)
+    for name in NAMES[:4]:
+        for i in range(3):
+            v = getattr(x0, name)
+            h = 1e-5 * float(v[i])
+            fp = F(eqx.tree_at(lambda x: getattr(x, name), x0, v.at[i].add(h)))
+            fm = F(eqx.tree_at(lambda x: getattr(x, name), x0, v.at[i].add(-h)))
+            fd = (float(fp) - float(fm)) / (2 * h)
+            assert float(getattr(g, name)[i]) == pytest.approx(fd, rel=1e-5), (name, i)

@@ -1,0 +1,11 @@
+"""Benchmark of the Table I frequency sweep; same as ``flapjax bench``.
+
+    python benchmarks/sweep.py [--json] [--scipy-points N] [--max-wings N]
+"""
+
+import sys
+
+from flapjax.cli import main
+
+if __name__ == "__main__":
+    sys.exit(main(["bench", *sys.argv[1:]]))

@@ -1,0 +1,26 @@
+"""``flapjax bench``: time the Table I sweep against the scipy baseline (see flapjax.benchmark)."""
+
+from __future__ import annotations
+
+import json
+import sys
+
+HELP = "benchmark the Table I sweep (10 wings x 251 frequencies) against a scipy solve_ivp loop"
+EXAMPLE = "flapjax bench --json > bench.json"
+
+
+def add_arguments(p):
+    p.add_argument("--json", action="store_true", help="print the results as one JSON document on stdout")
+    p.add_argument("--scipy-points", type=int, default=6, help="points timed for the scipy baseline (default 6)")
+    p.add_argument("--max-wings", type=int, default=10000, help="largest wing batch of the scaling study (default 10000)")
+
+
+def run(args) -> int:
+    from ..benchmark import run_benchmark
+
+    scaling = tuple(n for n in (10, 100, 1000, 10000) if n <= args.max_wings)
+    log = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
+    out = run_benchmark(scipy_points=args.scipy_points, scaling=scaling, progress=True, log=log)
+    if args.json:
+        print(json.dumps(out, indent=2))
+    return 0
