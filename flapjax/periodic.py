@@ -8,10 +8,10 @@ contains only odd harmonics (φ(τ + π) = −φ(τ)):
 
 The coefficients solve the Galerkin residual of eq. (11) on the retained
 harmonics: linear terms exactly, the quadratic damping by Gauss-Legendre
-quadrature between the zeros of φ̇ (where it is smooth). Newton's method (optimistix) starts from the analytic
-first-harmonic estimate of eq. (31) with the linear-model phase, so there is
-no transient at all; derivatives of the solution come from the implicit function
-theorem (``optimistix.ImplicitAdjoint``), not from unrolling the iterations.
+quadrature between the zeros of φ̇ (where it is smooth). Newton's method starts from the analytic first-harmonic
+estimate of eq. (31) with the linear-model phase, so there is no transient at
+all; derivatives of the solution come from the implicit function theorem
+(``jax.lax.custom_root``), not from unrolling the iterations.
 
 Mean lift and the mean powers follow exactly from the harmonics (Parseval);
 the stroke and velocity amplitudes are the maxima of the cycle (Sec. IV-D),
@@ -26,7 +26,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optimistix as optx
 
 from . import resonance as rz
 from .actuator import System
@@ -41,16 +40,14 @@ class HarmonicOptions(eqx.Module):
     Fields:
         harmonics: number of odd harmonics kept (1, 3, ..., 2H−1).
         quadrature: Gauss-Legendre nodes on the half cycle between zero crossings of φ̇.
-        rtol, atol: Newton tolerances on the coefficients.
-        max_steps: Newton iteration limit (exceeding it: status ``not_converged``).
+        newton_steps: Newton steps taken (quadratic convergence: 4–5 suffice from the
+            analytic start for the Table I systems).
         residual_tol: relative residual above which a solution is ``not_converged``.
     """
 
     harmonics: int = eqx.field(static=True, default=10)
     quadrature: int = eqx.field(static=True, default=32)
-    rtol: float = eqx.field(static=True, default=1e-12)
-    atol: float = eqx.field(static=True, default=1e-12)
-    max_steps: int = eqx.field(static=True, default=40)
+    newton_steps: int = eqx.field(static=True, default=7)
     residual_tol: float = eqx.field(static=True, default=1e-9)
 
 
@@ -167,40 +164,85 @@ def _residual(c, args):
 
 def initial_coefficients(s: System, V, Omega, H: int):
     """First-harmonic start from eq. (31) and the linear-model phase: φ = A cos(τ + ∠G)."""
-    A = rz.amplitude(Omega, s, V)
+    A = rz.amplitude_seed(Omega, s, V)
     ph = rz.phase(A, Omega, s)
     a = jnp.zeros(H).at[0].set(A * jnp.cos(ph))
     b = jnp.zeros(H).at[0].set(-A * jnp.sin(ph))
     return jnp.concatenate([a, b])
 
 
+def _gauss_solve(A, b):
+    """Solve A x = b by Gaussian elimination with partial pivoting, in plain jnp ops.
+
+    Used for the Newton steps when a batch is split over several devices: LAPACK's
+    getrf inside the Newton loop deadlocked XLA:CPU with forced host devices
+    (``--xla_force_host_platform_device_count``). On one device LAPACK is used.
+    """
+    n = A.shape[0]
+    rows = jnp.arange(n)
+    M = jnp.concatenate([A, b[:, None]], axis=1)
+
+    def eliminate(k, M):
+        p = jnp.argmax(jnp.where(rows >= k, jnp.abs(M[:, k]), -1.0))
+        rk, rp = M[k], M[p]
+        M = M.at[k].set(rp).at[p].set(rk)
+        f = jnp.where(rows > k, M[:, k] / M[k, k], 0.0)
+        return M - f[:, None] * M[k][None, :]
+
+    M = jax.lax.fori_loop(0, n, eliminate, M)
+    U, y = M[:, :n], M[:, n]
+
+    def substitute(i, x):
+        k = n - 1 - i
+        return x.at[k].set((y[k] - jnp.dot(U[k], x)) / U[k, k])
+
+    return jax.lax.fori_loop(0, n, substitute, jnp.zeros(n, dtype=A.dtype))
+
+
+def _linear_solve(A, b):
+    return jnp.linalg.solve(A, b) if jax.device_count() == 1 else _gauss_solve(A, b)
+
+
 def solve_harmonics(s: System, V, Omega, opts: HarmonicOptions = HarmonicOptions()):
     """Harmonic-balance coefficients (a_1, a_3, ..., b_1, b_3, ...) of the steady state.
 
+    Newton's method with a fixed number of steps (``opts.newton_steps``) from the
+    analytic first-harmonic estimate; convergence is then judged per element by the
+    relative residual. The solution is differentiated by the implicit function
+    theorem (``jax.lax.custom_root``: dc/dθ = −(∂R/∂c)⁻¹ ∂R/∂θ), never through the
+    iterations. (A fixed trip count instead of a tolerance-driven while-loop keeps a
+    sharded batch free of cross-device communication; see the README.)
+
     Returns:
-        ``(coefficients, status, relative_residual)``; differentiable (implicit adjoint).
+        ``(coefficients, status, relative_residual)``.
     """
     Omega = jnp.asarray(Omega, dtype=jnp.float64)
     V = jnp.asarray(V, dtype=jnp.float64)
     H, Q = opts.harmonics, opts.quadrature
-    c0 = initial_coefficients(s, V, Omega, H)
-    sol = optx.root_find(
-        _residual,
-        optx.Newton(rtol=opts.rtol, atol=opts.atol),
-        c0,
-        args=(s, V, Omega, H, Q),
-        throw=False,
-        max_steps=opts.max_steps,
-        adjoint=optx.ImplicitAdjoint(),
-    )
-    c = sol.value
-    res = jnp.max(jnp.abs(_residual(jax.lax.stop_gradient(c), (s, V, Omega, H, Q))))
+    args = (s, V, Omega, H, Q)
+    c0 = jax.lax.stop_gradient(initial_coefficients(s, V, Omega, H))
+    f = lambda c: _residual(c, args)
+
+    def newton(f_, c_init):
+        def step(c, _):
+            J = jax.jacfwd(f_)(c)
+            return c - _linear_solve(J, f_(c)), None
+
+        c, _ = jax.lax.scan(step, c_init, None, length=opts.newton_steps)
+        return c
+
+    def tangent_solve(g, y):
+        return _linear_solve(jax.jacfwd(g)(y), y)
+
+    c = jax.lax.custom_root(f, c0, newton, tangent_solve)
+    cs = jax.lax.stop_gradient(c)
+    res = jnp.max(jnp.abs(f(cs)))
     # the half-cycle quadrature and the extrema assume one stroke reversal and one
     # mid-stroke per half cycle: φ̇ and φ̈ each change sign exactly twice per cycle
-    cs = jax.lax.stop_gradient(c)
     simple = (_sign_changes(cs, H, 1) == 2) & (_sign_changes(cs, H, 2) == 2)
-    ok = simple & (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(c)) & (res < opts.residual_tol)
-    bad = jnp.where(jnp.all(jnp.isfinite(c)), Status.NOT_CONVERGED, Status.UNSTABLE)
+    finite = jnp.all(jnp.isfinite(cs))
+    ok = simple & finite & (res < opts.residual_tol)
+    bad = jnp.where(finite, Status.NOT_CONVERGED, Status.UNSTABLE)
     return c, jnp.where(ok, Status.OK, bad).astype(jnp.int32), res
 
 

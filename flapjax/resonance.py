@@ -32,6 +32,7 @@ __all__ = [
     "damped_frequency",
     "amplitude",
     "amplitude_residual",
+    "amplitude_seed",
     "phase",
     "peak",
     "peak_linear",
@@ -170,6 +171,28 @@ def amplitude(Omega, s: System, V, *, return_status: bool = False):
         ok = (sol.result == optx.RESULTS.successful) & jnp.isfinite(A)
         return A, jnp.where(ok, Status.OK, Status.NOT_CONVERGED).astype(jnp.int32)
     return A
+
+
+def amplitude_seed(Omega, s: System, V, iterations: int = 12):
+    """A(Ω) of eq. (31) by a fixed number of Newton steps in log A (no data-dependent loop).
+
+    Used to seed the steady-state solvers: inside a sharded batch a fixed trip count needs
+    no cross-device communication. Monotone convergence from the smaller asymptote;
+    12 steps reach machine precision for the Table I systems. Not differentiated
+    (callers stop gradients through the seed).
+    """
+    Omega = jnp.asarray(Omega, dtype=jnp.float64)
+    a1 = s.K_u * V / jnp.sqrt((s.K_s - s.J_s * Omega**2) ** 2 + (s.B_s1 * Omega) ** 2)
+    a2 = jnp.sqrt(s.K_u * V / s.B_2) / Omega
+    y0 = jnp.log(jnp.minimum(a1, a2))
+    f = lambda y: _log_gain_residual(y, Omega, s, V)
+
+    def step(y, _):
+        r, dr = jax.jvp(f, (y,), (jnp.ones_like(y),))
+        return y - r / dr, None
+
+    y, _ = jax.lax.scan(step, y0, None, length=iterations)
+    return jnp.exp(y)
 
 
 def amplitude_multiple_scales(Omega, s: System, V):

@@ -144,8 +144,8 @@ def vector_field(tau, y, args):
 def _initial_state(s, V, Omega, opts):
     if opts.initial == "rest":
         return jnp.zeros(6)
-    A = rz.amplitude(Omega, s, V)
-    ph = rz.phase(A, Omega, s)
+    A = jax.lax.stop_gradient(rz.amplitude_seed(Omega, s, V))
+    ph = jax.lax.stop_gradient(rz.phase(A, Omega, s))
     return jnp.concatenate([jnp.stack([A * jnp.cos(ph), -A * Omega * jnp.sin(ph)]), jnp.zeros(4)])
 
 

@@ -38,17 +38,41 @@ def _broadcast(tree, n):
     return jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x), (n,) + jnp.shape(x)[1:] if jnp.ndim(x) and jnp.shape(x)[0] == n else (n,) + jnp.shape(x)), tree)
 
 
-@functools.partial(jax.jit, static_argnames=("opts",))
-def _simulate_flat(s: System, V, Omega, opts: SimOptions) -> SteadyState:
+def _vmapped(s, V, Omega, *, opts):
     return jax.vmap(lambda s_, v_, w_: simulate(s_, v_, w_, opts))(s, V, Omega)
 
 
+@functools.partial(jax.jit, static_argnames=("opts",))
+def _simulate_flat(s: System, V, Omega, opts: SimOptions) -> SteadyState:
+    """vmap over a chunk. With several devices the chunk is sharded along its batch axis
+    (Mesh + NamedSharding) and ``shard_map`` runs each device's shard as an independent
+    program: the steady-state solves need no cross-device communication at all."""
+    devs = jax.devices()
+    if len(devs) == 1:
+        return _vmapped(s, V, Omega, opts=opts)
+    mesh = Mesh(np.array(devs), ("batch",))
+    f = jax.shard_map(functools.partial(_vmapped, opts=opts), mesh=mesh, in_specs=P("batch"), out_specs=P("batch"), check_vma=False)
+    return f(s, V, Omega)
+
+
 def _shard(tree):
+    """Place a chunk's leading (batch) axis across every device (all hosts under jax.distributed)."""
     devs = jax.devices()
     if len(devs) == 1:
         return tree
-    mesh = Mesh(np.array(devs), ("batch",))
-    return jax.device_put(tree, NamedSharding(mesh, P("batch")))
+    sharding = NamedSharding(Mesh(np.array(devs), ("batch",)), P("batch"))
+    if jax.process_count() == 1:
+        return jax.device_put(tree, sharding)
+    # multi-host: every process holds the whole (small) chunk and supplies its addressable shards
+    return jax.tree.map(lambda x: jax.make_array_from_callback(x.shape, sharding, lambda idx: np.asarray(x)[idx]), tree)
+
+
+def _gather(tree):
+    if jax.process_count() == 1:
+        return tree
+    from jax.experimental import multihost_utils
+
+    return multihost_utils.process_allgather(tree, tiled=True)
 
 
 def batch_simulate(s: System, V, Omega, opts: SimOptions = SimOptions(), *, chunk: int = 8192, progress=None) -> SteadyState:
@@ -76,11 +100,14 @@ def batch_simulate(s: System, V, Omega, opts: SimOptions = SimOptions(), *, chun
     for start in range(0, n, chunk):
         idx = np.minimum(np.arange(start, start + chunk), n - 1)
         part = jax.tree.map(lambda x: x[idx], (s, V, Omega))
-        out = _simulate_flat(*_shard(part), opts)
-        outs.append(jax.tree.map(lambda x: x[: min(chunk, n - start)], out))
+        out = _gather(_simulate_flat(*_shard(part), opts))
+        # bring each chunk to the host before trimming the padding: slicing a sharded array
+        # launches another sharded program, which can deadlock XLA:CPU's forced host devices
+        out = jax.tree.map(lambda x: np.asarray(x)[: min(chunk, n - start)], out)
+        outs.append(out)
         if progress is not None:
             progress(min(chunk, n - start))
-    return jax.tree.map(lambda *xs: jnp.concatenate(xs), *outs)
+    return jax.tree.map(lambda *xs: jnp.asarray(np.concatenate(xs)), *outs)
 
 
 class SweepResult(eqx.Module):

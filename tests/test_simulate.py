@@ -171,5 +171,5 @@ def test_harmonic_balance_flags_a_non_converged_solve():
     from flapjax.periodic import HarmonicOptions, solve_harmonics
 
     s = system(3)
-    _, st, _ = jax.jit(lambda: solve_harmonics(s, 6.0, 2 * np.pi * 30.0, HarmonicOptions(max_steps=1)))()
+    _, st, _ = jax.jit(lambda: solve_harmonics(s, 6.0, 2 * np.pi * 30.0, HarmonicOptions(newton_steps=1)))()
     assert int(st) == Status.NOT_CONVERGED
