@@ -1,0 +1,331 @@
+"""Multibody model of the 3D hovering robot (Vejdani et al. 2022, Sec. 3, eq. (3)).
+
+Frames. Global G: x forward, y left, z up, gravity along -z. Body B: origin at
+the body's centre of mass, attitude R = Rz(yaw) Ry(pitch) Rx(roll) (ZYX Euler
+angles). At zero attitude the stroke plane is the body x-y plane (horizontal).
+
+Wings. Each wing hinges at ``(0, +-hinge_offset, hinge_height)`` in B and flaps
+about the body z axis (the stroke axis). Left wing frame: ``Rz(-phi_L)``,
+right wing frame: ``Rz(+phi_R)``; positive phi sweeps either wing forward (+x),
+so the mirror y -> -y maps one wing onto the other. The span runs along +y_w
+(left) / -y_w (right); in both wing frames the forward (downstroke) motion is
+along +x_w. Passive pitch about the span (Sec. 3): the chord, from leading to
+trailing edge, is ``(-cos b, 0, -sin b)`` in the wing frame with b = 45 deg on
+the downstroke and 135 deg on the upstroke (|theta_w| = 45 deg, trailing edge
+down on both strokes). The pitch axis is the leading edge.
+
+Wing inertia. Each wing is a uniform slender rod of mass ``wing_mass`` along its
+span from the hinge (the spar carries the mass; the membrane is massless), so
+its inertia does not depend on the passive pitch angle.
+
+Generalised coordinates q = [x, y, z, roll, pitch, yaw, phi_L, phi_R]. The
+kinetic and potential energies are written from the kinematics; the mass matrix
+D(q), the Coriolis/centrifugal and gravity terms of eq. (3) are obtained by
+automatic differentiation of the Lagrangian (nothing is expanded by hand).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+__all__ = [
+    "HoverParams",
+    "rotation_zyx",
+    "body_poses",
+    "kinetic_energy",
+    "potential_energy",
+    "mass_matrix",
+    "bias_forces",
+    "momentum_global",
+    "segment_geometry",
+    "lift_drag_coefficients",
+    "segment_lift_drag",
+    "blade_element",
+    "generalized_aero",
+    "dynamics",
+]
+
+CL_MAX = 1.75  # Vejdani et al. Sec. 3.1: C_l = 1.75 sin 2a, C_d = 1.75 (1 - cos 2a)
+
+
+def _f64(x):
+    return jnp.asarray(x, dtype=jnp.float64)
+
+
+class HoverParams(eqx.Module):
+    """Physical parameters (SI). Defaults: Vejdani et al. Table 1 + documented choices.
+
+    Arguments:
+        body_mass: body mass m_b [kg] (Table 1: 8.7 g).
+        body_inertia: principal inertia about body x, y, z [kg m^2] (Table 1).
+        wing_length: span S [m]; wing_chord: chord c [m].
+        wing_mass: mass of one wing [kg] (not in Table 1; default 0.2 g).
+        hinge_offset: lateral distance of each hinge from the body's mid-plane [m].
+        hinge_height: height of the hinges above the body's centre of mass [m].
+        stroke_amplitude: phi0, half the flapping range [rad] (Table 1: 70 deg).
+        wing_pitch: passive pitch magnitude |theta_w| [rad] (Sec. 3: 45 deg).
+        air_density: rho [kg/m^3]; gravity: g [m/s^2].
+        n_segments: blade elements per wing (Sec. 3.1: N = 10).
+        pitch_smoothing: time width of a tanh pitch reversal [s]; 0 = exact switch
+            at stroke reversal (the default; the switch then falls on an
+            integration boundary and needs no smoothing).
+    """
+
+    body_mass: Float[Array, ""] = eqx.field(converter=_f64, default=8.7e-3)
+    body_inertia: Float[Array, "3"] = eqx.field(converter=_f64, default=(20e-6, 5e-6, 20e-6))
+    wing_length: Float[Array, ""] = eqx.field(converter=_f64, default=0.075)
+    wing_chord: Float[Array, ""] = eqx.field(converter=_f64, default=0.030)
+    wing_mass: Float[Array, ""] = eqx.field(converter=_f64, default=0.2e-3)
+    hinge_offset: Float[Array, ""] = eqx.field(converter=_f64, default=0.005)
+    hinge_height: Float[Array, ""] = eqx.field(converter=_f64, default=0.010)
+    stroke_amplitude: Float[Array, ""] = eqx.field(converter=_f64, default=70.0 * jnp.pi / 180.0)
+    wing_pitch: Float[Array, ""] = eqx.field(converter=_f64, default=jnp.pi / 4)
+    air_density: Float[Array, ""] = eqx.field(converter=_f64, default=1.2)
+    gravity: Float[Array, ""] = eqx.field(converter=_f64, default=9.81)
+    n_segments: int = eqx.field(static=True, default=10)
+    pitch_smoothing: float = eqx.field(static=True, default=0.0)
+
+    @property
+    def total_mass(self):
+        return self.body_mass + 2.0 * self.wing_mass
+
+    @property
+    def weight(self):
+        """Weight of body and both wings [N]."""
+        return self.total_mass * self.gravity
+
+
+def _rx(a):
+    c, s = jnp.cos(a), jnp.sin(a)
+    o, z = jnp.ones_like(a), jnp.zeros_like(a)
+    return jnp.array([[o, z, z], [z, c, -s], [z, s, c]])
+
+
+def _ry(a):
+    c, s = jnp.cos(a), jnp.sin(a)
+    o, z = jnp.ones_like(a), jnp.zeros_like(a)
+    return jnp.array([[c, z, s], [z, o, z], [-s, z, c]])
+
+
+def _rz(a):
+    c, s = jnp.cos(a), jnp.sin(a)
+    o, z = jnp.ones_like(a), jnp.zeros_like(a)
+    return jnp.array([[c, -s, z], [s, c, z], [z, z, o]])
+
+
+def rotation_zyx(angles: Float[Array, "3"]) -> Float[Array, "3 3"]:
+    """Body-to-global rotation R = Rz(yaw) Ry(pitch) Rx(roll); angles = [roll, pitch, yaw]."""
+    return _rz(angles[2]) @ _ry(angles[1]) @ _rx(angles[0])
+
+
+def _vee(m):
+    return jnp.array([m[2, 1], m[0, 2], m[1, 0]])
+
+
+_SPAN_SIGN = jnp.array([1.0, -1.0])  # left wing spans +y_w, right -y_w
+
+
+def body_poses(p: HoverParams, q: Float[Array, "8"]):
+    """Centre-of-mass positions and rotations of body, left wing, right wing (global frame).
+
+    Returns:
+        (centres [3, 3], rotations [3, 3, 3]) for (body, left, right).
+    """
+    R = rotation_zyx(q[3:6])
+    o = q[0:3]
+    S = p.wing_length
+    cents, rots = [o], [R]
+    for i, (phi, sgn) in enumerate(((-q[6], 1.0), (q[7], -1.0))):
+        Rw = R @ _rz(phi)
+        hinge = jnp.stack([jnp.zeros(()), sgn * p.hinge_offset * jnp.ones(()), p.hinge_height * jnp.ones(())])
+        cents.append(o + R @ hinge + Rw @ jnp.stack([jnp.zeros(()), sgn * S / 2 * jnp.ones(()), jnp.zeros(())]))
+        rots.append(Rw)
+    return jnp.stack(cents), jnp.stack(rots)
+
+
+def kinetic_energy(p: HoverParams, q, qd):
+    """Total kinetic energy T(q, qd) of body and wings [J]; velocities by autodiff (jvp)."""
+    (c, R), (cd, Rd) = jax.jvp(lambda q_: body_poses(p, q_), (q,), (qd,))
+    mw = p.wing_mass
+    Iw = mw * p.wing_length**2 / 12.0
+    masses = jnp.stack([p.body_mass * jnp.ones(()), mw * jnp.ones(()), mw * jnp.ones(())])
+    trans = 0.5 * jnp.sum(masses * jnp.sum(cd**2, axis=-1))
+    w = jax.vmap(lambda R_, Rd_: _vee(R_.T @ Rd_))(R, Rd)  # angular velocities, own frames
+    rot_b = 0.5 * jnp.sum(p.body_inertia * w[0] ** 2)
+    # slender rod along the wing y axis: inertia Iw about wing x and z, 0 about the span
+    rot_w = 0.5 * Iw * jnp.sum(w[1:, 0] ** 2 + w[1:, 2] ** 2)
+    return trans + rot_b + rot_w
+
+
+def potential_energy(p: HoverParams, q):
+    """Gravitational potential energy V(q) [J]."""
+    c, _ = body_poses(p, q)
+    masses = jnp.stack([p.body_mass * jnp.ones(()), p.wing_mass * jnp.ones(()), p.wing_mass * jnp.ones(())])
+    return p.gravity * jnp.sum(masses * c[:, 2])
+
+
+def _momentum(p, q, qd):
+    return jax.grad(kinetic_energy, argnums=2)(p, q, qd)
+
+
+def mass_matrix(p: HoverParams, q) -> Float[Array, "8 8"]:
+    """D(q) of Vejdani et al. eq. (3): the Hessian of T with respect to qd (T is quadratic in qd)."""
+    return jax.jacfwd(_momentum, argnums=2)(p, q, jnp.zeros_like(q))
+
+
+def bias_forces(p: HoverParams, q, qd, gravity_on=True) -> Float[Array, "8"]:
+    """C(q, qd) qd + g(q) of eq. (3): d/dt(dT/dqd)|_{qdd=0} - dT/dq + dV/dq."""
+    _, dpdt = jax.jvp(lambda q_: _momentum(p, q_, qd), (q,), (qd,))
+    h = dpdt - jax.grad(kinetic_energy, argnums=1)(p, q, qd)
+    if gravity_on:
+        h = h + jax.grad(potential_energy, argnums=1)(p, q)
+    return h
+
+
+def momentum_global(p: HoverParams, q, qd):
+    """Total linear momentum and angular momentum about the global origin (global frame)."""
+    (c, R), (cd, Rd) = jax.jvp(lambda q_: body_poses(p, q_), (q,), (qd,))
+    mw = p.wing_mass
+    masses = jnp.stack([p.body_mass * jnp.ones(()), mw * jnp.ones(()), mw * jnp.ones(())])
+    lin = jnp.sum(masses[:, None] * cd, axis=0)
+    w = jax.vmap(lambda R_, Rd_: _vee(R_.T @ Rd_))(R, Rd)
+    Iw = mw * p.wing_length**2 / 12.0
+    Ilocal = jnp.stack([p.body_inertia, jnp.stack([Iw, 0.0 * Iw, Iw]), jnp.stack([Iw, 0.0 * Iw, Iw])])
+    spin = jnp.einsum("kij,kj->ki", R, Ilocal * w)
+    ang = jnp.sum(masses[:, None] * jnp.cross(c, cd), axis=0) + jnp.sum(spin, axis=0)
+    return lin, ang
+
+
+# --------------------------------------------------------------------------- aero
+
+
+def _chord_normal(beta):
+    """Chord (LE -> TE) and plate normal in the wing frame for pitch angle ``beta``."""
+    c, s = jnp.cos(beta), jnp.sin(beta)
+    z = jnp.zeros_like(beta)
+    return jnp.stack([-c, z, -s]), jnp.stack([-s, z, c])
+
+
+def segment_geometry(p: HoverParams, q, beta):
+    """Quarter-chord points of the blade elements, and span/chord/normal unit vectors (global).
+
+    Arguments:
+        q: generalised coordinates [8].
+        beta: pitch angles of (left, right) wing about the span [rad], see module doc.
+
+    Returns:
+        points [2, N, 3], span [2, 3], chord [2, 3], normal [2, 3].
+    """
+    N = p.n_segments
+    R = rotation_zyx(q[3:6])
+    r = (jnp.arange(N, dtype=jnp.float64) + 0.5) / N * p.wing_length
+    pts, spans, chords, normals = [], [], [], []
+    for i, (phi, sgn) in enumerate(((-q[6], 1.0), (q[7], -1.0))):
+        Rw = R @ _rz(phi)
+        hinge = jnp.stack([jnp.zeros(()), sgn * p.hinge_offset * jnp.ones(()), p.hinge_height * jnp.ones(())])
+        e_s = jnp.array([0.0, sgn, 0.0])
+        e_c, e_n = _chord_normal(beta[i])
+        local = r[:, None] * e_s[None, :] + 0.25 * p.wing_chord * e_c[None, :]
+        pts.append(q[0:3] + R @ hinge + local @ Rw.T)
+        spans.append(Rw @ e_s)
+        chords.append(Rw @ e_c)
+        normals.append(Rw @ e_n)
+    return jnp.stack(pts), jnp.stack(spans), jnp.stack(chords), jnp.stack(normals)
+
+
+def lift_drag_coefficients(alpha):
+    """C_l = 1.75 sin 2a and C_d = 1.75 (1 - cos 2a) (Vejdani et al. Sec. 3.1)."""
+    return CL_MAX * jnp.sin(2 * alpha), CL_MAX * (1 - jnp.cos(2 * alpha))
+
+
+def segment_lift_drag(U, e_s, e_c, e_n, rho, area):
+    """Explicit lift + drag on one element (reference form; not differentiable at U = 0).
+
+    Arguments:
+        U: element velocity relative to still air (global) [3]; e_s, e_c, e_n: span,
+            chord, normal unit vectors; rho: air density; area: c * dr.
+
+    Returns:
+        (force [3], alpha): drag along -U_perp, lift perpendicular to U_perp and the
+        span, U_perp the velocity in the chord plane, alpha in [0, pi/2].
+    """
+    Up = U - jnp.dot(U, e_s) * e_s
+    speed = jnp.linalg.norm(Up)
+    uhat = Up / speed
+    alpha = jnp.arctan2(jnp.abs(jnp.dot(Up, e_n)), jnp.abs(jnp.dot(Up, e_c)))
+    cl, cd = lift_drag_coefficients(alpha)
+    lift_dir = jnp.cross(e_s, uhat)
+    # lift points to the side the plate deflects the flow to: opposite to sign(U.n) along n
+    lift_dir = lift_dir * jnp.sign(-jnp.dot(U, e_n) * jnp.dot(lift_dir, e_n))
+    q = 0.5 * rho * speed**2 * area
+    return q * (cl * lift_dir - cd * uhat), alpha
+
+
+def _safe_norm(v):
+    s = jnp.sum(v * v, axis=-1)
+    pos = s > 0
+    return jnp.where(pos, jnp.sqrt(jnp.where(pos, s, 1.0)), 0.0)
+
+
+def blade_element(p: HoverParams, q, qd, beta, beta_dot):
+    """Blade-element quasi-steady aerodynamics (Vejdani et al. Sec. 3.1).
+
+    Each element's velocity (body translation + rotation + flapping + pitching) is
+    obtained by differentiating its quarter-chord position. With C_l = 1.75 sin 2a,
+    C_d = 1.75 (1 - cos 2a) the resultant of lift and drag is exactly normal to the
+    plate (C_l sin a - C_d cos a = 0, C_l cos a + C_d sin a = 3.5 sin a):
+    dF = -1.75 rho c dr |U_perp| (U . n) n, which is used here (smooth at U = 0).
+
+    Returns:
+        points [2, N, 3], forces [2, N, 3] (global frame, N per element).
+    """
+    (pts, e_s, _, e_n), (vel, *_) = jax.jvp(
+        lambda q_, b_: segment_geometry(p, q_, b_), (q, beta), (qd, beta_dot)
+    )
+    area = p.wing_chord * p.wing_length / p.n_segments
+    Up = vel - jnp.sum(vel * e_s[:, None, :], -1, keepdims=True) * e_s[:, None, :]
+    un = jnp.sum(vel * e_n[:, None, :], -1, keepdims=True)
+    f = -0.5 * p.air_density * area * 2 * CL_MAX * _safe_norm(Up)[..., None] * un * e_n[:, None, :]
+    return pts, f
+
+
+def generalized_aero(p: HoverParams, q, qd, beta, beta_dot):
+    """Aerodynamic loads: generalised forces Q = sum J_i^T F_i, and net force/moment.
+
+    Returns:
+        dict with ``Q`` [8], ``force`` [3] and ``moment`` [3] about the body's centre
+        of mass in the global frame, ``force_body`` and ``moment_body`` in the body frame,
+        ``aero_power`` = Q . qd = sum F_i . v_i [W] (negative: the air takes energy).
+    """
+    pts, f = blade_element(p, q, qd, beta, beta_dot)
+    _, vjp = jax.vjp(lambda q_: segment_geometry(p, q_, beta)[0], q)
+    (Q,) = vjp(f)
+    force = jnp.sum(f, axis=(0, 1))
+    moment = jnp.sum(jnp.cross(pts - q[0:3], f), axis=(0, 1))
+    R = rotation_zyx(q[3:6])
+    return dict(Q=Q, force=force, moment=moment, force_body=R.T @ force, moment_body=R.T @ moment,
+                aero_power=jnp.dot(Q, qd))
+
+
+def dynamics(p: HoverParams, q, qd, qdd_wings, beta, beta_dot, *, aero=True, gravity=True):
+    """Body accelerations for prescribed wing motion, and the wing torques (eq. (3)).
+
+    Solves D_bb qdd_b = Q_b - h_b - D_bw qdd_w, then tau = D_wb qdd_b + D_ww qdd_w + h_w - Q_w.
+
+    Returns:
+        (qdd_body [6], tau [2] (left, right) [N m], aero dict)
+    """
+    D = mass_matrix(p, q)
+    h = bias_forces(p, q, qd, gravity_on=gravity)
+    if aero:
+        ad = generalized_aero(p, q, qd, beta, beta_dot)
+        Q = ad["Q"]
+    else:
+        ad = None
+        Q = jnp.zeros(8)
+    qdd_b = jnp.linalg.solve(D[:6, :6], Q[:6] - h[:6] - D[:6, 6:] @ qdd_wings)
+    tau = D[6:, :6] @ qdd_b + D[6:, 6:] @ qdd_wings + h[6:] - Q[6:]
+    return qdd_b, tau, ad

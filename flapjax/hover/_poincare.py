@@ -1,0 +1,250 @@
+"""One wingbeat of the hover model and its Poincare map (Vejdani et al. 2022, Sec. 4, eq. (4)).
+
+The body state x = [x, y, z, roll, pitch, yaw, and their time derivatives] (12)
+is sampled at the start of each downstroke. A wingbeat is integrated with diffrax
+sub-interval by sub-interval, split at every velocity kink of either wing
+(:func:`flapjax.hover.subintervals`), so the right-hand side is smooth on each
+piece and the fixed-step Runge-Kutta keeps its order. Each piece runs in
+normalised time s in [0, 1] with a constant number of steps, which makes the map a
+smooth function of both x and the kink times u (and of zero-length pieces).
+"""
+
+from __future__ import annotations
+
+import diffrax
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from ..status import Status
+from ._kinematics import period, piece_state, pitch_angle, segment_times, subintervals
+from ._model import HoverParams, dynamics
+
+__all__ = [
+    "N_INTEGRALS",
+    "evaluate",
+    "flow",
+    "wingbeat",
+    "cycle_means",
+    "poincare_map",
+    "poincare_jacobians",
+    "simulate_cycle",
+    "state_scale",
+]
+
+N_INTEGRALS = 8  # integrals of aero force (3), aero moment about CoM (3), motor power (1), aero power (1)
+I_MOTOR_WORK = 6  # index of the motor work among the integrals
+DEFAULT_STEPS = 12  # Tsit5 steps per sub-interval (time-warped, see _warp)
+
+
+def evaluate(p: HoverParams, t, y, pieces, u):
+    """All instantaneous quantities at time t on the sub-interval with ``pieces``.
+
+    Returns:
+        dict: q [8], qd [8], qdd_body [6], tau [2] (left, right) [N m], power [2] [W],
+        force/moment (global, about the body CoM) and force_body/moment_body, beta [2].
+    """
+    tw = segment_times(u)
+    phi0 = p.stroke_amplitude
+    phi, dphi, ddphi = jax.vmap(lambda pc, tw_: piece_state(t, pc, tw_, phi0))(pieces, tw)
+    tD = tw[1, 0] + tw[1, 1]
+    beta, bdot = pitch_angle(t, pieces, tD, period(u), p.wing_pitch, p.pitch_smoothing)
+    q = jnp.concatenate([y[:6], phi])
+    qd = jnp.concatenate([y[6:12], dphi])
+    qdd_b, tau, ad = dynamics(p, q, qd, ddphi, beta, bdot)
+    return dict(q=q, qd=qd, qdd_body=qdd_b, tau=tau, power=tau * dphi, beta=beta, phi_ddot=ddphi, **ad)
+
+
+def _rhs(s, y, args, integrals):
+    p, ta, L, pieces, u = args
+    g, dg = _warp(s)
+    t = ta + g * L
+    e = evaluate(p, t, y, pieces, u)
+    dy = jnp.concatenate([y[6:12], e["qdd_body"]])
+    if integrals:
+        dy = jnp.concatenate([dy, e["force"], e["moment"], jnp.sum(e["power"])[None], e["aero_power"][None]])
+    return (L * dg) * dy
+
+
+def _warp(s):
+    """Time warp t = ta + L g(s), g(s) = 3 s^2 - 2 s^3: steps cluster at both ends of a piece.
+
+    Near a stroke reversal a blade element's relative air speed passes close to zero,
+    where the quasi-steady force (|U| U) is only C1; smaller steps there restore
+    accuracy at no extra cost (the middle of a piece is smooth).
+    """
+    return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)
+
+
+def flow(p: HoverParams, y0, ta, tb, pieces, u, *, steps: int = DEFAULT_STEPS, integrals: bool = False,
+         saveat_ts=None):
+    """Integrate from time ta to tb on one sub-interval (fixed kinematic pieces).
+
+    Arguments:
+        y0: body state [12] (+ N_INTEGRALS running integrals if ``integrals``).
+        ta, tb: start and end times [s]; pieces: [2] time segment of each wing.
+        steps: Tsit5 steps (constant step size in normalised time).
+        saveat_ts: optional normalised times in [0, 1] to save at.
+
+    Returns:
+        (y at tb, or ys at saveat_ts; status code int32).
+    """
+    L = tb - ta
+    saveat = diffrax.SaveAt(t1=True) if saveat_ts is None else diffrax.SaveAt(ts=saveat_ts)
+    sol = diffrax.diffeqsolve(
+        diffrax.ODETerm(lambda s, y, a: _rhs(s, y, a, integrals)), diffrax.Tsit5(), 0.0, 1.0, 1.0 / steps, y0,
+        args=(p, ta, L, pieces, u), saveat=saveat,
+        stepsize_controller=diffrax.ConstantStepSize(), max_steps=steps + 1,
+        adjoint=diffrax.ForwardMode(), throw=False,
+    )
+    ys = sol.ys if saveat_ts is not None else sol.ys[-1]
+    st = jnp.where(sol.result == diffrax.RESULTS.successful, Status.OK, Status.MAX_STEPS).astype(jnp.int32)
+    st = jnp.where(jnp.all(jnp.isfinite(ys)), st, jnp.int32(Status.UNSTABLE))
+    return ys, st
+
+
+def _segments(u, k: int):
+    """Shooting segments: each kinematic sub-interval cut into k equal parts (6 k in all).
+
+    Returns:
+        (start times [6k], end times [6k], pieces [6k, 2]).
+    """
+    bounds, pieces = subintervals(u)
+    frac = jnp.arange(k + 1, dtype=jnp.float64) / k
+    a = bounds[:-1, None] + (bounds[1:] - bounds[:-1])[:, None] * frac[None, :]
+    return a[:, :-1].reshape(-1), a[:, 1:].reshape(-1), jnp.repeat(pieces, k, axis=0)
+
+
+def wingbeat(p: HoverParams, x, u, *, steps: int = DEFAULT_STEPS, k: int = 1):
+    """Integrate one wingbeat from the start of the downstroke, with the cycle integrals.
+
+    Arguments:
+        x: body state [12]; u: controls [6]; steps: Tsit5 steps per segment;
+        k: segments per kinematic sub-interval (k * steps steps per sub-interval).
+
+    Returns:
+        (x(T) [12], integrals over the cycle [8] = (aero force [3] and moment about the
+        body CoM [3], global frame, [N s], [N m s]; work of both motors [J]; work of
+        the aerodynamic forces [J]),
+        states at the 6 k segment starts [6k, 12], status).
+    """
+    ta, tb, pc = _segments(u, k)
+    y0 = jnp.concatenate([x, jnp.zeros(N_INTEGRALS)])
+
+    def step(carry, inp):
+        y, st = carry
+        a, b, c = inp
+        y1, s1 = flow(p, y, a, b, c, u, steps=steps, integrals=True)
+        return (y1, jnp.maximum(st, s1)), y[:12]
+
+    (y, st), nodes = jax.lax.scan(step, (y0, jnp.int32(Status.OK)), (ta, tb, pc))
+    return y[:12], y[12:], nodes, st
+
+
+def _wingbeat_positional(p, x, u, steps, k):
+    return wingbeat(p, x, u, steps=steps, k=k)
+
+
+# counted, so a test can check that new values do not retrace (eqx.debug.get_num_traces)
+_wingbeat_counted = eqx.debug.assert_max_traces(_wingbeat_positional, max_traces=None)
+_wingbeat_jit = eqx.filter_jit(_wingbeat_counted)  # always call positionally: (p, x, u, steps, k)
+
+
+def _f64(a):
+    """Strongly typed float64 array: weak types would be a separate compile cache entry."""
+    return jnp.asarray(a, dtype=jnp.float64)
+
+
+def poincare_map(p: HoverParams, x: Float[Array, "12"], u: Float[Array, "6"], steps: int = DEFAULT_STEPS,
+                 k: int = 1):
+    """The Poincare map x_{k+1} = P(x_k, u_k) (Vejdani et al. eq. (4)), jitted.
+
+    Arguments:
+        p: parameters; x: body state at the start of a downstroke [12];
+        u: [t_R1, t_R2, t_R3, t_R4, t_L1, t_L3] [s]; steps: Tsit5 steps per segment;
+        k: segments per kinematic sub-interval (match the limit cycle's k).
+
+    Returns:
+        (x_{k+1} [12], status int32).
+    """
+    y, _, _, st = _wingbeat_jit(p, _f64(x), _f64(u), int(steps), int(k))
+    return y, st
+
+
+def cycle_means(p: HoverParams, x, u, steps: int = DEFAULT_STEPS, k: int = 1):
+    """Cycle-averaged aero force [3] [N], moment about the body CoM [3] [N m] (global) and power [W].
+
+    Returns:
+        dict ``mean_force_N``, ``mean_torque_Nm``, ``mean_power_W`` (motors, tau . phi_dot of
+        both wings), ``mean_aero_power_W``, ``work_J`` (motors) and ``aero_work_J`` over the
+        cycle, ``x_next``, ``status``.
+    """
+    x, u = _f64(x), _f64(u)
+    y, I, _, st = _wingbeat_jit(p, x, u, int(steps), int(k))
+    T = period(u)
+    W = I[I_MOTOR_WORK]
+    return dict(mean_force_N=I[0:3] / T, mean_torque_Nm=I[3:6] / T, mean_power_W=W / T,
+                mean_aero_power_W=I[7] / T, work_J=W, aero_work_J=I[7], x_next=y, status=st)
+
+
+def poincare_jacobians(p: HoverParams, x, u, steps: int = DEFAULT_STEPS, k: int = 1):
+    """P(x, u) with dP/dx [12, 12] and dP/du [12, 6] by forward-mode autodiff, jitted.
+
+    Arguments: as :func:`poincare_map`.
+
+    Returns:
+        (x_next, A = dP/dx, B = dP/du, status).
+    """
+    return _jacobians_jit(p, _f64(x), _f64(u), int(steps), int(k))
+
+
+@eqx.filter_jit
+def _jacobians_jit(p, x, u, steps, k):
+
+    def f(x_, u_):
+        y, _, _, st = wingbeat(p, x_, u_, steps=steps, k=k)
+        return y, (y, st)
+
+    (A, B), (y, st) = jax.jacfwd(f, argnums=(0, 1), has_aux=True)(x, u)
+    return y, A, B, st
+
+
+def state_scale(p: HoverParams, u):
+    """Scale of the 12 states: wing length for positions, 1 rad for angles, / T for rates."""
+    T = period(u)
+    S = p.wing_length
+    base = jnp.stack([S, S, S, 1.0, 1.0, 1.0])
+    return jnp.concatenate([base, base / T])
+
+
+@eqx.filter_jit
+def _flow_dense(p, y0, ta, tb, pieces, u, ts, steps):
+    ys, st = flow(p, y0, ta, tb, pieces, u, steps=steps, integrals=True, saveat_ts=ts)
+    t = ta + _warp(ts)[0] * (tb - ta)
+    ev = jax.vmap(lambda t_, y_: evaluate(p, t_, y_, pieces, u))(t, ys)
+    return t, ys, ev, st
+
+
+def simulate_cycle(p: HoverParams, x, u, *, points_per_interval: int = 40, steps: int = DEFAULT_STEPS):
+    """Dense trajectory over one wingbeat, for plots and reports.
+
+    Returns:
+        dict of numpy-convertible arrays: ``t``, ``state`` [n, 12], ``integrals``
+        [n, 8], and every key of :func:`evaluate`, stacked along time; ``status``.
+    """
+    bounds, pieces = subintervals(u)
+    ts = jnp.linspace(0.0, 1.0, points_per_interval)
+    y = jnp.concatenate([x, jnp.zeros(N_INTEGRALS)])
+    out, st = [], Status.OK
+    for k in range(6):
+        t, ys, ev, s = _flow_dense(p, y, bounds[k], bounds[k + 1], pieces[k], u, ts, steps)
+        st = max(st, int(s))
+        out.append((t, ys, ev))
+        y = ys[-1]
+    res = {"t": jnp.concatenate([o[0] for o in out]), "state": jnp.concatenate([o[1][:, :12] for o in out]),
+           "integrals": jnp.concatenate([o[1][:, 12:] for o in out])}
+    for key in out[0][2]:
+        res[key] = jnp.concatenate([o[2][key] for o in out])
+    res["status"] = st
+    return res
