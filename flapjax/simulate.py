@@ -224,18 +224,8 @@ def simulate(s: System, V, Omega, opts: SimOptions = SimOptions(), B_l=None) -> 
         from .periodic import HarmonicOptions, steady_state_harmonic
 
         r = steady_state_harmonic(s, V, Omega, HarmonicOptions(harmonics=opts.harmonics, quadrature=opts.quadrature))
-        return SteadyState(
-            amplitude_rad=r["amplitude_rad"],
-            velocity_amplitude_rad_s=r["velocity_amplitude_rad_s"],
-            phase_rad=r["phase_rad"],
-            lift_mean_N=r["lift_mean_N"],
-            power_electrical_W=r["power_electrical_W"],
-            power_aero_W=r["power_aero_W"],
-            power_mechanical_W=r["power_mechanical_W"],
-            efficiency=r["efficiency"],
-            settle=r["residual"],
-            status=r["status"],
-        )
+        r["settle"] = r.pop("residual")
+        return SteadyState(**r)
     sol, ts, B_l = _solve(s, V, Omega, opts, B_l)
     ys = sol.ys  # (n + 2, 6): [start of penultimate cycle, last cycle samples...]
     y_prev, y_a, y_b = ys[0], ys[1], ys[-1]
