@@ -1,0 +1,151 @@
+"""LQR weight optimisation and the per-wingbeat closed loop (flapjax.lqr_design).
+
+Synthetic systems only (no limit-cycle solve): a small random unstable (A, B), a
+12-state system with four neutral directions of the hover structure, and a linear
+map standing in for the Poincare map in the closed loop.
+"""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import flapjax  # noqa: F401
+from flapjax import lqr_design as L
+from flapjax.cli import main
+from flapjax.control import dlqr
+from flapjax.hover import NEUTRAL_STATES, neutral_directions
+from flapjax.status import Status
+
+
+def _system(n=4, m=2, seed=3):
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(n, n)) * 0.5 + np.diag([1.2, 0.9, 0.6, 0.3][:n])
+    B = rng.normal(size=(n, m))
+    assert np.max(np.abs(np.linalg.eigvals(A))) > 1.0
+    return A, B
+
+
+def test_objective_gradient_matches_fd_and_is_never_nan():
+    A, B = _system()
+    th = jnp.asarray(np.random.default_rng(0).normal(size=6) * 0.5)
+    f = jax.jit(lambda t: L.lqr_objective(t, A, B, 50.0)[0])
+    g = jax.grad(f)(th)
+    D = jnp.asarray(np.random.default_rng(1).normal(size=6))
+    h = 1e-5
+    fd = (float(f(th + h * D)) - float(f(th - h * D))) / (2 * h)
+    assert abs(float(g @ D) - fd) < 1e-6 * max(1.0, abs(fd))
+    # non-stabilisable: penalty, finite gradient
+    A2 = np.diag([1.5, 0.5, 0.2, 0.1])
+    B2 = np.zeros((4, 2))
+    B2[1, 0] = 1.0
+    v, (ex, st) = L.lqr_objective(jnp.zeros(6), A2, B2, 50.0)
+    assert float(v) == L.INFEASIBLE_PENALTY and int(st) == Status.UNSTABLE
+    assert bool(jnp.all(jnp.isfinite(jax.grad(lambda t: L.lqr_objective(t, A2, B2, 50.0)[0])(jnp.zeros(6)))))
+
+
+def test_optimiser_beats_identity_and_nelder_mead_with_fewer_evaluations():
+    A, B = _system()
+    rho_id = float(dlqr(A, B, np.eye(4), np.eye(2)).spectral_radius)
+    wr = L.optimise_weights(A, B, starts=4, steps=80, lr=0.15, sharpness=(20.0, 2000.0))
+    assert wr.status == Status.OK
+    assert wr.spectral_radius < 1.0 and wr.spectral_radius < rho_id - 0.05
+    # the reported value is the exact radius at the returned gain
+    assert abs(np.max(np.abs(np.linalg.eigvals(A - B @ wr.K)))) == pytest.approx(wr.spectral_radius, abs=1e-9)
+    assert np.all(wr.q > 0) and np.all(wr.r > 0)
+    nm = L.nelder_mead_baseline(A, B, max_evaluations=1500)
+    assert wr.spectral_radius <= nm["spectral_radius"] + 1e-6
+    assert wr.evaluations_to(nm["spectral_radius"] + 1e-6) < nm["evaluations"]
+
+
+def test_scaling_and_weight_box():
+    A, B = _system()
+    sx, su = np.array([1.0, 2.0, 0.5, 3.0]), np.array([0.1, 10.0])
+    At, Bt = L.scale_system(A, B, sx, su)
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(At)), np.sort_complex(np.linalg.eigvals(A)),
+                               atol=1e-12)
+    Kt = np.asarray(dlqr(At, Bt, np.eye(4), np.eye(2)).K)
+    K = L.unscale_gain(Kt, sx, su)
+    np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(A - B @ K)),
+                               np.sort_complex(np.linalg.eigvals(At - Bt @ Kt)), atol=1e-10)
+    wr = L.optimise_weights(A, B, starts=4, steps=80, lr=0.5, bound=0.3)  # same shapes: no recompile
+    assert np.all(np.abs(wr.theta) <= 0.3 + 1e-12)
+    nm = L.nelder_mead_baseline(A, B, max_evaluations=200, bound=0.3)
+    assert np.all(np.abs(nm["theta"]) <= 0.3 + 1e-12)
+
+
+def test_reduction_quotients_out_neutral_directions():
+    rng = np.random.default_rng(0)
+    x_star = rng.normal(size=12) * 0.1
+    V = neutral_directions(x_star)  # [4, 12]
+    P, E, free = L.reduction(V, NEUTRAL_STATES)
+    assert P.shape == (8, 12) and np.allclose(P @ V.T, 0.0) and np.allclose(P @ E, np.eye(8))
+    # a map with the hover structure: A V^T = V^T, arbitrary on a complement
+    T = np.concatenate([V.T, E], axis=1)
+    M = np.zeros((12, 12))
+    M[:4, :4] = np.eye(4)
+    M[:4, 4:] = rng.normal(size=(4, 8))
+    Ar_true = rng.normal(size=(8, 8)) * 0.4
+    M[4:, 4:] = Ar_true
+    A = T @ M @ np.linalg.inv(T)
+    B = rng.normal(size=(12, 3))
+    assert np.allclose(A @ V.T, V.T)
+    Ar, Br = L.reduce_system(A, B, P, E)
+    np.testing.assert_allclose(Ar, Ar_true, atol=1e-10)
+    lam = np.sort_complex(np.linalg.eigvals(A))
+    lam_r = np.linalg.eigvals(Ar)
+    for z in lam_r:
+        assert np.min(np.abs(lam - z)) < 1e-8
+
+
+def test_clip_controls_limits_and_saturation():
+    us = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
+    u, sat = L.clip_controls(us * 1.01, us, 0.5, 1.5)
+    assert not bool(sat) and np.allclose(u, us * 1.01)
+    u, sat = L.clip_controls(np.array([2.0, 0.1, 1.0, 1.0, 1.9, 1.0]), us, 0.5, 1.5)
+    u = np.asarray(u)
+    assert bool(sat)
+    assert np.all(u >= 0.5 - 1e-12) and np.all(u <= 1.5 + 1e-12)
+    tL2, tL4 = u[0] + u[1] - u[4], u[2] + u[3] - u[5]
+    assert 0.5 - 1e-12 <= tL2 <= 1.5 + 1e-12 and 0.5 - 1e-12 <= tL4 <= 1.5 + 1e-12
+
+
+def test_closed_loop_on_linear_map_recovers_and_predicts():
+    rng = np.random.default_rng(5)
+    A, _ = _system(n=4)
+    Bw = rng.normal(size=(4, 6)) * 0.5  # six time segments, a linear map around (x*, u*)
+    x_star, u_star, P = np.zeros(4), np.ones(6), np.eye(4)
+
+    def step(x, u):
+        return jnp.asarray(A @ np.asarray(x) + Bw @ (np.asarray(u) - u_star)), jnp.int32(0)
+
+    wr = L.optimise_weights(A, Bw, starts=2, steps=40, lr=0.15)
+    assert wr.spectral_radius < 1.0
+    x0 = np.array([1e-3, 0.0, 0.0, 0.0])
+    sim = L.closed_loop(step, x_star, u_star, wr.K, P, x0, 80, 0.01, 100.0)
+    met = L.recovery_metrics(sim, x_star, u_star, P, np.ones(4))
+    assert met["wingbeats_to_1pct"] is not None and not met["saturated"]
+    assert met["errors"][met["wingbeats_to_1pct"]] < 0.01
+    lin = L.linear_prediction_error(A - Bw @ wr.K, sim, x_star, P, np.ones(4), beats=5)
+    assert lin["max_error_rel"] < 1e-10
+    # tight limits saturate and are reported
+    sim2 = L.closed_loop(step, x_star, u_star, wr.K, P, x0, 5, 0.99999, 1.00001)
+    assert np.all(sim2["saturated"])
+    assert np.all(np.abs(sim2["u"] - 1.0) <= 1e-5 + 1e-12)
+
+
+def test_control_config_and_cli_errors(tmp_path):
+    from flapjax.commands.control import load_control_config
+
+    cfg = load_control_config()
+    assert cfg["control"]["state"] == "reduced"
+    assert cfg["recovery"]["pitch"] == pytest.approx(np.radians(5.0))
+    assert cfg["body"]["mass"] == pytest.approx(8.7e-3)
+    f = tmp_path / "c.toml"
+    f.write_text('[recovery]\npitch = "2 deg"\n[wing]\nmass = "0.3 g"\n')
+    cfg = load_control_config(f)
+    assert cfg["recovery"]["pitch"] == pytest.approx(np.radians(2.0)) and cfg["wing"]["mass"] == pytest.approx(3e-4)
+    f.write_text('[optimiser]\nstart = 3\n')
+    assert main(["control", str(f), "--out", str(tmp_path / "o")]) == 2
+    f.write_text('[control]\nstate = "half"\n')
+    assert main(["control", str(f), "--out", str(tmp_path / "o")]) == 2
