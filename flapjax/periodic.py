@@ -46,8 +46,8 @@ class HarmonicOptions(eqx.Module):
     """
 
     harmonics: int = eqx.field(static=True, default=10)
-    quadrature: int = eqx.field(static=True, default=32)
-    newton_steps: int = eqx.field(static=True, default=7)
+    quadrature: int = eqx.field(static=True, default=24)
+    newton_steps: int = eqx.field(static=True, default=5)
     residual_tol: float = eqx.field(static=True, default=1e-9)
 
 
@@ -171,6 +171,35 @@ def initial_coefficients(s: System, V, Omega, H: int):
     return jnp.concatenate([a, b])
 
 
+def _residual_and_jacobian(c, args):
+    """The residual of :func:`_residual` and its Jacobian ∂R/∂c in closed form.
+
+    With τ_z held fixed (as in the residual), ∂v/∂c is a constant-node matrix times the
+    per-harmonic rotation, and ∂(B_s2|v|v)/∂v = 2B_s2|v|, so the Jacobian costs one
+    (2H × Q)(Q × 2H) product instead of 2H Jacobian-vector products.
+    """
+    s, V, Omega, H, Q = args
+    k = _odd(H)
+    a, b = c[:H], c[H:]
+    stiff = s.K_s - s.J_s * Omega**2 * k**2
+    damp = s.B_s1 * Omega * k
+    v, tz, w, Cx, Sx = _half_cycle_velocity(c, Omega, H, Q)
+    ct, st = jnp.cos(k * tz), jnp.sin(k * tz)
+    f = (2 / jnp.pi) * w * s.B_s2 * jnp.abs(v) * v
+    pa, pb = f @ Cx, f @ Sx
+    lin_a = (stiff * a + damp * b).at[0].add(-s.K_u * V)
+    lin_b = stiff * b - damp * a
+    R = jnp.concatenate([lin_a + pa * ct - pb * st, lin_b + pb * ct + pa * st])
+    # ∂v/∂a, ∂v/∂b (Q × H) and the projections' Jacobians (H × 2H)
+    dv = Omega * jnp.concatenate([-Cx * (k * st) - Sx * (k * ct), Cx * (k * ct) - Sx * (k * st)], axis=1)
+    g = ((2 / jnp.pi) * w * s.B_s2 * 2 * jnp.abs(v))[:, None] * dv
+    dpa, dpb = Cx.T @ g, Sx.T @ g
+    Jnl = jnp.concatenate([ct[:, None] * dpa - st[:, None] * dpb, ct[:, None] * dpb + st[:, None] * dpa], axis=0)
+    Jlin = jnp.block([[jnp.diag(stiff), jnp.diag(damp)], [jnp.diag(-damp), jnp.diag(stiff)]])
+    scale = 1.0 / (s.K_u * V)
+    return R * scale, (Jlin + Jnl) * scale
+
+
 def _gauss_solve(A, b):
     """Solve A x = b by Gaussian elimination with partial pivoting, in plain jnp ops.
 
@@ -225,8 +254,8 @@ def solve_harmonics(s: System, V, Omega, opts: HarmonicOptions = HarmonicOptions
 
     def newton(f_, c_init):
         def step(c, _):
-            J = jax.jacfwd(f_)(c)
-            return c - _linear_solve(J, f_(c)), None
+            r, J = _residual_and_jacobian(c, args)
+            return c - _linear_solve(J, r), None
 
         c, _ = jax.lax.scan(step, c_init, None, length=opts.newton_steps)
         return c

@@ -83,7 +83,7 @@ SCHEMA = {
     "simulation": {
         "method": Field(str, "harmonic", choices=("harmonic", "transient"), doc="periodic steady state by harmonic balance, or transient integration"),
         "harmonics": Field(int, 10, min=1, max=200, doc="odd harmonics kept by the harmonic balance"),
-        "quadrature": Field(int, 32, min=4, max=1000, doc="Gauss nodes per half cycle (harmonic balance)"),
+        "quadrature": Field(int, 24, min=4, max=1000, doc="Gauss nodes per half cycle (harmonic balance)"),
         "model": Field(str, "nonlinear", choices=("nonlinear", "linear"), doc="eq. (11) or eq. (39) (linear: transient only)"),
         "cycles": Field(int, 16, min=3, max=100000, doc="drive cycles per point"),
         "steps_per_cycle": Field(int, 256, min=16, max=100000, doc="Tsit5 steps per cycle (fixed stepping)"),

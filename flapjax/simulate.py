@@ -70,7 +70,7 @@ class SimOptions(eqx.Module):
     stepping: str = eqx.field(static=True, default="fixed")
     steps_per_cycle: int = eqx.field(static=True, default=256)
     harmonics: int = eqx.field(static=True, default=10)
-    quadrature: int = eqx.field(static=True, default=32)
+    quadrature: int = eqx.field(static=True, default=24)
 
     def __check_init__(self):
         if self.method not in ("harmonic", "transient"):
