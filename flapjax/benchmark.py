@@ -141,7 +141,11 @@ def run_benchmark(*, scipy_points: int = 6, scaling=(10, 100, 1000, 10000), prog
     for n in scaling:
         wn = _perturbed_wings(wings, n)
         sn = jax.vmap(lambda w: lump(w, p.actuator, p.aero))(wn)
-        _block(sweep(sn, V, f, opts).sim)
+        if n * F > 8192:  # compile the full-size chunk on a small batch first
+            warm_w = _perturbed_wings(wings, -(-8192 // F) + 1)
+            _block(sweep(jax.vmap(lambda w: lump(w, p.actuator, p.aero))(warm_w), V, f, opts).sim)
+        else:
+            _block(sweep(sn, V, f, opts).sim)
         tn = _timeit(lambda: sweep(sn, V, f, opts).sim, repeat=1 if n >= 1000 else 3)
         scaling_rows.append({"wings": int(n), "warm_s": tn})
         log(f"  {n:>6} wings x {F} frequencies: warm {tn:.3f} s")

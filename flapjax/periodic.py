@@ -65,14 +65,15 @@ def _deriv(c, t, H: int, order: int):
 
 
 def _zero_of_derivative(c, H: int, order: int, t0):
-    """A zero of d^order φ/dτ^order near ``t0``, by Newton (8 iterations)."""
+    """A zero of d^order φ/dτ^order near ``t0``, by Newton (5 iterations: quadratic
+    convergence from the first-harmonic guess)."""
 
     def step(t, _):
         f = _deriv(c, t, H, order)
         df = _deriv(c, t, H, order + 1)
         return t - f / jnp.where(df != 0, df, 1.0), None
 
-    t, _ = jax.lax.scan(step, t0, None, length=8)
+    t, _ = jax.lax.scan(step, t0, None, length=5)
     return t
 
 
@@ -93,7 +94,7 @@ def _sample_basis(H: int, n: int):
     return np.cos(np.outer(tau, k)), np.sin(np.outer(tau, k)), k
 
 
-def _sign_changes(c, H: int, order: int, n: int = 128):
+def _sign_changes(c, H: int, order: int, n: int = 64):
     """Number of sign changes of d^order φ/dτ^order over one cycle (n samples)."""
     C, S, k = (jnp.asarray(x) for x in _sample_basis(H, n))
     a, b = c[:H], c[H:]
