@@ -135,7 +135,7 @@ def analytic_curves(s: System, V, Omega):
     """Analytic A, AΩ, lift and efficiency on a grid, vmapped: s and V batched (W,), Omega (F,)."""
 
     def one(s_, v_, w_):
-        A = rz.amplitude(w_, s_, v_)
+        A = rz.amplitude_seed(w_, s_, v_)  # eq. (31) to machine precision, fixed Newton steps
         return A, A * w_, rz.lift_mean(A, w_, s_), rz.efficiency(A, w_, s_, v_)
 
     return jax.vmap(lambda s_, v_: jax.vmap(lambda w_: one(s_, v_, w_))(Omega))(s, V)
