@@ -16,6 +16,7 @@ import resource
 import sys
 import time
 
+import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -128,9 +129,6 @@ def run_benchmark(*, scipy_points: int = 6, scaling=(10, 100, 1000, 10000), prog
     for name, i in (("stiffness_N_m_rad", 0), ("chord_m", 7)):
         v = getattr(x0, name)
         h = 1e-5 * float(v[i])
-        xp = jax.tree_util.tree_map(lambda a: a, x0)
-        import equinox as eqx
-
         xp = eqx.tree_at(lambda x: getattr(x, name), x0, v.at[i].add(h))
         xm = eqx.tree_at(lambda x: getattr(x, name), x0, v.at[i].add(-h))
         fd = (float(fwd(xp)) - float(fwd(xm))) / (2 * h)

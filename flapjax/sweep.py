@@ -34,10 +34,6 @@ __all__ = ["SweepResult", "Characteristics", "sweep", "characteristic_frequencie
 _TWO_PI = 2 * np.pi
 
 
-def _broadcast(tree, n):
-    return jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x), (n,) + jnp.shape(x)[1:] if jnp.ndim(x) and jnp.shape(x)[0] == n else (n,) + jnp.shape(x)), tree)
-
-
 def _vmapped(s, V, Omega, *, opts):
     return jax.vmap(lambda s_, v_, w_: simulate(s_, v_, w_, opts))(s, V, Omega)
 
