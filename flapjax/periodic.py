@@ -31,7 +31,7 @@ from . import resonance as rz
 from .actuator import System
 from .status import Status
 
-__all__ = ["HarmonicOptions", "solve_harmonics", "reconstruct", "steady_state_harmonic"]
+__all__ = ["HarmonicOptions", "solve_harmonics", "reconstruct", "steady_state_harmonic", "current_peak"]
 
 
 class HarmonicOptions(eqx.Module):
@@ -43,12 +43,16 @@ class HarmonicOptions(eqx.Module):
         newton_steps: Newton steps taken (quadratic convergence: 4–5 suffice from the
             analytic start for the Table I systems).
         residual_tol: relative residual above which a solution is ``not_converged``.
+        lapack: use LAPACK for the Newton solves on one device (plain-jnp Gaussian
+            elimination otherwise, and always with several devices). The design optimiser
+            turns it off: LAPACK inside its nested vmapped loops deadlocked XLA:CPU.
     """
 
     harmonics: int = eqx.field(static=True, default=10)
     quadrature: int = eqx.field(static=True, default=24)
     newton_steps: int = eqx.field(static=True, default=5)
     residual_tol: float = eqx.field(static=True, default=1e-9)
+    lapack: bool = eqx.field(static=True, default=True)
 
 
 def _odd(H: int):
@@ -201,36 +205,49 @@ def _residual_and_jacobian(c, args):
     return R * scale, (Jlin + Jnl) * scale
 
 
-def _gauss_solve(A, b):
-    """Solve A x = b by Gaussian elimination with partial pivoting, in plain jnp ops.
-
-    Used for the Newton steps when a batch is split over several devices: LAPACK's
-    getrf inside the Newton loop deadlocked XLA:CPU with forced host devices
-    (``--xla_force_host_platform_device_count``). On one device LAPACK is used.
-    """
+def _lu(A):
+    """LU factorisation with partial pivoting in plain jnp ops: (packed L\\U, row permutation)."""
     n = A.shape[0]
     rows = jnp.arange(n)
-    M = jnp.concatenate([A, b[:, None]], axis=1)
 
-    def eliminate(k, M):
+    def eliminate(k, carry):
+        M, perm = carry
         p = jnp.argmax(jnp.where(rows >= k, jnp.abs(M[:, k]), -1.0))
-        rk, rp = M[k], M[p]
-        M = M.at[k].set(rp).at[p].set(rk)
+        M = M.at[k].set(M[p]).at[p].set(M[k])
+        perm = perm.at[k].set(perm[p]).at[p].set(perm[k])
         f = jnp.where(rows > k, M[:, k] / M[k, k], 0.0)
-        return M - f[:, None] * M[k][None, :]
+        cols = jnp.arange(n) > k
+        M = M - f[:, None] * jnp.where(cols, M[k], 0.0)[None, :]
+        return M.at[:, k].set(jnp.where(rows > k, f, M[:, k])), perm
 
-    M = jax.lax.fori_loop(0, n, eliminate, M)
-    U, y = M[:, :n], M[:, n]
+    return jax.lax.fori_loop(0, n, eliminate, (A, rows))
+
+
+def _lu_solve(LU, perm, b):
+    """Solve with a :func:`_lu` factorisation; linear in ``b`` (so it transposes for reverse mode)."""
+    n = LU.shape[0]
+    rows = jnp.arange(n)
+    y = jax.lax.fori_loop(0, n, lambda k, y: y - jnp.where(rows > k, LU[:, k], 0.0) * y[k], b[perm])
 
     def substitute(i, x):
         k = n - 1 - i
-        return x.at[k].set((y[k] - jnp.dot(U[k], x)) / U[k, k])
+        return x.at[k].set((y[k] - jnp.dot(jnp.where(rows > k, LU[k], 0.0), x)) / LU[k, k])
 
-    return jax.lax.fori_loop(0, n, substitute, jnp.zeros(n, dtype=A.dtype))
+    return jax.lax.fori_loop(0, n, substitute, jnp.zeros_like(y))
 
 
-def _linear_solve(A, b):
-    return jnp.linalg.solve(A, b) if jax.device_count() == 1 else _gauss_solve(A, b)
+def _gauss_solve(A, b):
+    """Solve A x = b by Gaussian elimination with partial pivoting, in plain jnp ops.
+
+    Used instead of LAPACK when a batch is split over several devices (LAPACK's getrf
+    inside the Newton loop deadlocked XLA:CPU with forced host devices) and inside the
+    design optimiser's nested loops (same deadlock on one device).
+    """
+    return _lu_solve(*_lu(A), b)
+
+
+def _linear_solve(A, b, lapack: bool = True):
+    return jnp.linalg.solve(A, b) if (lapack and jax.device_count() == 1) else _gauss_solve(A, b)
 
 
 def solve_harmonics(s: System, V, Omega, opts: HarmonicOptions = HarmonicOptions()):
@@ -256,13 +273,13 @@ def solve_harmonics(s: System, V, Omega, opts: HarmonicOptions = HarmonicOptions
     def newton(f_, c_init):
         def step(c, _):
             r, J = _residual_and_jacobian(c, args)
-            return c - _linear_solve(J, r), None
+            return c - _linear_solve(J, r, opts.lapack), None
 
         c, _ = jax.lax.scan(step, c_init, None, length=opts.newton_steps)
         return c
 
     def tangent_solve(g, y):
-        return _linear_solve(jax.jacfwd(g)(y), y)
+        return _linear_solve(jax.jacfwd(g)(y), y, opts.lapack)
 
     c = jax.lax.custom_root(f, c0, newton, tangent_solve)
     cs = jax.lax.stop_gradient(c)
@@ -287,6 +304,28 @@ def reconstruct(c, tau, H: int):
     return phi, d1, d2
 
 
+def current_peak(c, s: System, V, Omega, H: int):
+    """Peak motor current max_τ |I_a(τ)| of the steady state (A).
+
+    Voltage drive: I_a = (V cos τ − K_a N_g Ω dφ/dτ)/R_a (eq. (8) with L_a = 0), itself an
+    odd-harmonic series; its extremum is located on 64 samples and refined by Newton
+    (the location is stationary, so its sensitivity drops out). Current drive: I_a = V cos τ.
+    """
+    if s.drive != "voltage":
+        return jnp.abs(V) * jnp.ones_like(c[0])
+    k = _odd(H)
+    a, b = c[:H], c[H:]
+    g = s.K_a * s.N_g * Omega / s.R_a
+    aI = jnp.where(k == 1.0, V / s.R_a, 0.0) - g * k * b
+    bI = g * k * a
+    cI = jnp.concatenate([aI, bI])
+    C, S, _ = (jnp.asarray(x) for x in _sample_basis(H, 64))
+    samples = C @ aI + S @ bI
+    t0 = 2 * jnp.pi * jnp.argmax(jnp.abs(samples)).astype(jnp.float64) / 64
+    t = jax.lax.stop_gradient(_zero_of_derivative(cI, H, 1, jax.lax.stop_gradient(t0)))
+    return jnp.abs(_deriv(cI, t, H, 0))
+
+
 def steady_state_harmonic(s: System, V, Omega, opts: HarmonicOptions = HarmonicOptions()):
     """Steady-state metrics from the harmonic-balance solution (same fields as the transient path).
 
@@ -296,7 +335,8 @@ def steady_state_harmonic(s: System, V, Omega, opts: HarmonicOptions = HarmonicO
 
     Returns:
         ``dict`` with amplitude_rad, velocity_amplitude_rad_s, phase_rad, lift_mean_N,
-        power_electrical_W, power_aero_W, power_mechanical_W, efficiency, residual, status.
+        power_electrical_W, power_aero_W, power_mechanical_W, efficiency, current_peak_A,
+        residual, status.
     """
     H = opts.harmonics
     c, status, res = solve_harmonics(s, V, Omega, opts)
@@ -325,6 +365,7 @@ def steady_state_harmonic(s: System, V, Omega, opts: HarmonicOptions = HarmonicO
         power_aero_W=p_aero,
         power_mechanical_W=p_mech,
         efficiency=p_aero / p_el,
+        current_peak_A=current_peak(c, s, V, Omega, H),
         residual=res,
         status=status,
     )

@@ -225,6 +225,7 @@ def simulate(s: System, V, Omega, opts: SimOptions = SimOptions(), B_l=None) -> 
 
         r = steady_state_harmonic(s, V, Omega, HarmonicOptions(harmonics=opts.harmonics, quadrature=opts.quadrature))
         r["settle"] = r.pop("residual")
+        r.pop("current_peak_A")
         return SteadyState(**r)
     sol, ts, B_l = _solve(s, V, Omega, opts, B_l)
     ys = sol.ys  # (n + 2, 6): [start of penultimate cycle, last cycle samples...]
