@@ -15,11 +15,11 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from . import resonance as rz
-from .actuator import Actuator, Spring, lump
-from .aero import Aero
-from .simulate import SimOptions, simulate
-from .wing import Wing
+from .. import resonance as rz
+from ..actuator import Actuator, Spring, lump
+from ..aero import Aero
+from ..simulate import SimOptions, simulate
+from ..wing import Wing
 
 __all__ = ["DesignVariables", "Metrics", "apply", "evaluate"]
 

@@ -1,0 +1,80 @@
+"""Figures of design runs (matplotlib, Agg): the 2-variable landscape, sensitivity bars, Pareto front."""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+__all__ = ["landscape", "sensitivity_bars", "pareto", "sweep_sensitivity"]
+
+
+def landscape(grid: dict, result, path) -> None:
+    """Objective over the 2-variable box, the infeasible region hatched, the optimum and the grid best."""
+    X, F, feas = grid["x"], grid["objective"], grid["feasible"]
+    names = result.problem.variables
+    fig, ax = plt.subplots(figsize=(6.4, 5))
+    cs = ax.contourf(X[..., 0], X[..., 1], F, levels=30, cmap="viridis")
+    fig.colorbar(cs, ax=ax, label=result.problem.objective)
+    ax.contourf(X[..., 0], X[..., 1], (~feas).astype(float), levels=[0.5, 1.5], colors="none", hatches=["//"])
+    ax.contour(X[..., 0], X[..., 1], feas.astype(float), levels=[0.5], colors="w", linewidths=1)
+    x = [result.x[n] for n in names]
+    ax.plot(*x, "r*", ms=14, label="gradient optimum")
+    ax.set_xscale("log" if result.problem.log_scale[0] else "linear")
+    ax.set_yscale("log" if result.problem.log_scale[1] else "linear")
+    ax.set_xlabel(names[0])
+    ax.set_ylabel(names[1])
+    ax.set_title("design landscape (hatched: infeasible)")
+    ax.legend(loc="best", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def sensitivity_bars(elasticities: dict, path, title="elasticity of the optimum  (θ/F*) dF*/dθ") -> None:
+    """Horizontal bars of the optimum's elasticities, largest first (zeros left out)."""
+    items = sorted(((k, v) for k, v in elasticities.items() if abs(v) > 1e-9), key=lambda kv: abs(kv[1]))
+    fig, ax = plt.subplots(figsize=(7, 0.3 * max(len(items), 4) + 1.2))
+    if items:
+        ax.barh([k for k, _ in items], [v for _, v in items], color=["tab:blue" if v > 0 else "tab:red" for _, v in items])
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set_title(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def pareto(lift, power, feasible, front, path) -> None:
+    """Mean lift against electrical power: every design, the feasible ones, and the Pareto front."""
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    ax.scatter(power[~feasible], 1e3 * lift[~feasible], s=3, c="0.8", label="infeasible / failed", rasterized=True)
+    ax.scatter(power[feasible], 1e3 * lift[feasible], s=4, c="tab:blue", label="feasible", rasterized=True)
+    o = np.argsort(power[front])
+    ax.plot(power[front][o], 1e3 * lift[front][o], "r.-", lw=1.5, ms=5, label="Pareto front (max lift, min power)")
+    ax.set_xlabel("mean electrical power [W]")
+    ax.set_ylabel("mean lift [mN]")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def sweep_sensitivity(paths, el_lift, el_power, ok, path) -> None:
+    """Median elasticities (with interquartile ranges) of lift and power over the ok designs."""
+    k = len(paths)
+    fig, ax = plt.subplots(figsize=(7, 0.5 * k + 1.5))
+    y = np.arange(k)
+    for off, el, lab, col in ((-0.18, el_lift, "mean lift", "tab:blue"), (0.18, el_power, "electrical power", "tab:orange")):
+        e = el[ok] if ok.any() else np.full((1, k), np.nan)
+        med = np.median(e, axis=0)
+        lo, hi = np.percentile(e, 25, axis=0), np.percentile(e, 75, axis=0)
+        ax.barh(y + off, med, height=0.34, xerr=[med - lo, hi - med], color=col, label=lab)
+    ax.set_yticks(y, paths)
+    ax.axvline(0, color="k", lw=0.8)
+    ax.set_xlabel("elasticity ∂ln(metric)/∂ln(parameter): median, IQR over designs")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
