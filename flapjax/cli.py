@@ -1,15 +1,20 @@
 """The ``flapjax`` command line: a thin layer over the library.
 
 Each subcommand lives in ``flapjax/commands/<name>.py`` and defines ``HELP``,
-``EXAMPLE``, ``add_arguments(parser)`` and ``run(args) -> int``. User errors
-(:class:`flapjax.config.ConfigError`) print one line and exit with code 2.
+``EXAMPLE``, ``add_arguments(parser)`` and ``run(args) -> int``, and may define
+``CONFIG_TABLES`` and ``resolve_config(path) -> dict`` for ``flapjax config show``.
+User errors (:class:`flapjax.config.ConfigError`) print one line and exit with
+code 2. Every subcommand takes ``--quiet`` and ``--verbose``. Ctrl-C and SIGTERM
+stop a run cleanly with exit code 130 (chunked runs keep their finished chunks).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 
 from .config import ConfigError
 
@@ -28,8 +33,18 @@ def _load_commands():
     return mods
 
 
+def _common() -> argparse.ArgumentParser:
+    """Options every subcommand takes."""
+    common = argparse.ArgumentParser(add_help=False)
+    g = common.add_mutually_exclusive_group()
+    g.add_argument("-q", "--quiet", action="store_true", help="no progress bars or informational messages")
+    g.add_argument("-v", "--verbose", action="store_true", help="also print timings and details")
+    return common
+
+
 def build_parser() -> argparse.ArgumentParser:
     mods = _load_commands()
+    common = _common()
     examples = "\n".join(f"  {m.EXAMPLE}" for m in mods.values())
     parser = argparse.ArgumentParser(
         prog="flapjax",
@@ -48,18 +63,28 @@ def build_parser() -> argparse.ArgumentParser:
             description=mod.HELP,
             epilog=f"example:\n  {mod.EXAMPLE}",
             formatter_class=argparse.RawDescriptionHelpFormatter,
+            parents=[common],
         )
         mod.add_arguments(p)
         p.set_defaults(_run=mod.run)
     return parser
 
 
+def _sigterm(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    from .progress import set_verbosity
+
     parser = build_parser()
     args = parser.parse_args(argv)
     if getattr(args, "_run", None) is None:
         parser.print_help()
         return 2
+    set_verbosity(0 if args.quiet else 2 if args.verbose else 1)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _sigterm) if main_thread else None
     try:
         return int(args._run(args) or 0)
     except ConfigError as e:
@@ -68,6 +93,15 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # stdout closed early (e.g. piped into `head`): not an error of the run
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
+    finally:
+        set_verbosity(1)
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -19,6 +19,7 @@ import functools
 import hashlib
 import json
 import os
+import re
 import tomllib
 from pathlib import Path
 from typing import Any, Callable
@@ -67,6 +68,19 @@ def to_si(value: Any, unit: str | None, si: str | None, *, file=None, key=None) 
     """
     if isinstance(value, bool):
         raise ConfigError(file, key, f"expected a number, got boolean {value!r}")
+    if unit is not None and " or " in unit and si is None:
+        # a unit that depends on another key ("V or A"): accept any alternative here;
+        # the caller converts again once it knows which one applies
+        alternatives = unit.split(" or ")
+        for alt in alternatives[:-1]:
+            try:
+                return to_si(value, alt, None, file=file, key=key)
+            except ConfigError:
+                pass
+        try:
+            return to_si(value, alternatives[-1], None, file=file, key=key)
+        except ConfigError as e:
+            raise ConfigError(file, key, e.problem.replace(f"with {alternatives[-1]}", f"with {unit}"))
     ureg = _ureg()
     target = si if si is not None else unit
     if isinstance(value, (int, float)):
@@ -137,27 +151,33 @@ class Field:
         if self.kind is list:
             if not isinstance(value, list) or not value:
                 raise ConfigError(file, key, f"expected a non-empty list of numbers, got {value!r}")
-            return [self._check(to_si(v, self.unit, self.si, file=file, key=key), file, key) for v in value]
+            return [self._check(to_si(v, self.unit, self.si, file=file, key=key), file, key, v) for v in value]
         if self.kind is int:
             if isinstance(value, bool) or not isinstance(value, int):
                 raise ConfigError(file, key, f"expected an integer, got {value!r}")
             return int(self._check(value, file, key))
         x = to_si(value, self.unit, self.si, file=file, key=key)
-        return self._check(x, file, key)
+        return self._check(x, file, key, value)
 
-    def _check(self, x, file, key):
+    def _check(self, x, file, key, raw=None):
         import math
 
+        u = self.si or self.unit
+        u = f" {u}" if u and " or " not in u else ""
+        got = f"{x:g}{u}" if math.isfinite(x) else repr(x)
+        if raw is not None and not isinstance(raw, bool) and (isinstance(raw, str) or (self.si and self.si != self.unit)):
+            shown = repr(raw) if isinstance(raw, str) else f"{raw:g}{' ' + self.unit if self.unit else ''}"
+            got = f"{shown} (= {got})"
         if not math.isfinite(x):
-            raise ConfigError(file, key, f"must be finite, got {x!r}")
+            raise ConfigError(file, key, f"must be finite, got {got}")
         if self.positive and not x > 0:
-            raise ConfigError(file, key, f"must be positive, got {x:g}")
+            raise ConfigError(file, key, f"must be positive, got {got}")
         if self.nonnegative and not x >= 0:
-            raise ConfigError(file, key, f"must be non-negative, got {x:g}")
+            raise ConfigError(file, key, f"must be non-negative, got {got}")
         if self.min is not None and x < self.min:
-            raise ConfigError(file, key, f"must be >= {self.min:g}, got {x:g}")
+            raise ConfigError(file, key, f"must be >= {self.min:g}{u}, got {got}")
         if self.max is not None and x > self.max:
-            raise ConfigError(file, key, f"must be <= {self.max:g}, got {x:g}")
+            raise ConfigError(file, key, f"must be <= {self.max:g}{u}, got {got}")
         return x
 
 
@@ -202,6 +222,11 @@ def deep_merge(base: dict, override: dict) -> dict:
     return out
 
 
+def _bare(key: str) -> str:
+    """A key as TOML writes it: bare if it can be, else quoted."""
+    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else json.dumps(key, ensure_ascii=False)
+
+
 def _suggest(key: str, options) -> str:
     m = difflib.get_close_matches(key, list(options), n=1, cutoff=0.6)
     return f" (did you mean {m[0]!r}?)" if m else ""
@@ -224,7 +249,7 @@ def validate(raw: dict, schema: dict, *, file=None, prefix: str = "") -> dict:
     out = {}
     for k in raw:
         if k not in schema:
-            raise ConfigError(file, prefix + str(k), "unknown key" + _suggest(str(k), schema))
+            raise ConfigError(file, prefix + _bare(str(k)), "unknown key" + _suggest(str(k), schema))
     for k, spec in schema.items():
         key = prefix + k
         if isinstance(spec, Field):

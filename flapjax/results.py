@@ -7,18 +7,22 @@ fine sweeps, characteristic frequencies, analytic predictions) and returns a
 
 from __future__ import annotations
 
+import collections
 import dataclasses
+import hashlib
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
-from .io import provenance, write_csv, write_json
+from .io import provenance, write_csv, write_json, write_readme
 from .problem import Problem
-from .status import Status, status_names
-from .sweep import Characteristics, SweepResult, characteristic_frequencies, sweep
+from .simulate import SteadyState
+from .status import Status, count_status, status_names
+from .sweep import Characteristics, SweepResult, analytic_curves, batch_simulate, characteristic_frequencies
 
-__all__ = ["Study", "run_study", "SUMMARY_WING_KEYS"]
+__all__ = ["Study", "run_study", "chunk_plan", "SUMMARY_WING_KEYS", "DEFAULT_CHUNK_SIZE"]
 
 SUMMARY_WING_KEYS = (
     "name",
@@ -42,6 +46,9 @@ SUMMARY_WING_KEYS = (
 
 _HZ = 1.0 / (2 * np.pi)
 
+DEFAULT_CHUNK_SIZE = 512
+_STATE_FIELDS = tuple(f.name for f in dataclasses.fields(SteadyState))
+
 
 @dataclasses.dataclass
 class Study:
@@ -57,6 +64,7 @@ class Study:
     fine: SweepResult
     paper: SweepResult
     characteristics: Characteristics
+    chunks: dict | None = None
 
     def wing_status(self) -> list[str]:
         """Worst status per wing over both sweeps, the refinement and the theory."""
@@ -76,7 +84,10 @@ class Study:
         """Number of failed elements (sweep points, refinements, predictions)."""
         c = self.characteristics
         arrs = [self.fine.sim.status, self.paper.sim.status, c.refine_status, c.at_natural.status, c.prediction.status]
-        return int(sum((np.asarray(a) != Status.OK).sum() for a in arrs))
+        n = int(sum((np.asarray(a) != Status.OK).sum() for a in arrs))
+        # a wing whose summary row holds a non-finite value although every status is ok
+        marked = sum(r["status"] != s for r, s in zip(self.wings(), self.wing_status()))
+        return n + marked
 
     def wings(self) -> list[dict]:
         """Per-wing summary rows with exactly :data:`SUMMARY_WING_KEYS`."""
@@ -105,14 +116,35 @@ class Study:
                 "lift_at_peak_amplitude_N": np.asarray(c.at_peak.lift_mean_N)[i],
                 "status": st[i],
             }
-            rows.append({k: (float(v) if not isinstance(v, str) else v) for k, v in row.items()})
+            row = {k: (float(v) if not isinstance(v, str) else v) for k, v in row.items()}
+            if row["status"] == "ok" and not all(np.isfinite(v) for v in row.values() if isinstance(v, float)):
+                row["status"] = "unstable"  # a non-finite value never passes as ok
+            rows.append(row)
         return rows
 
-    def summary(self) -> dict:
-        """The ``summary.json`` document: ``{"flapjax_version", "config", "wings"}``."""
+    def status_counts(self) -> dict:
+        """Counts of each status over the sweep points, the refinements and the predictions."""
+        c = self.characteristics
+        grids = np.concatenate([np.asarray(self.paper.sim.status).ravel(), np.asarray(self.fine.sim.status).ravel()])
+        return {
+            "sweep_points": count_status(grids),
+            "refinements": count_status(c.refine_status),
+            "at_natural": count_status(c.at_natural.status),
+            "predictions": count_status(c.prediction.status),
+            "wings": dict(collections.Counter(self.wing_status())),
+            "failed_elements": self.failures(),
+        }
+
+    def summary(self, results_sha256: str | None = None) -> dict:
+        """The ``summary.json`` document.
+
+        Keys: ``flapjax_version``, ``config`` (path, hash, resolved config, provenance:
+        versions, devices, timestamp), ``wings`` (one row per wing), ``status_counts``,
+        ``chunks`` (total/computed/reused) and ``results_sha256`` (of ``sweep.csv``).
+        """
         from . import __version__
 
-        prov = provenance(self.problem.resolved)
+        prov = provenance(self.problem.resolved, config_file=self.problem.source)
         return {
             "flapjax_version": __version__,
             "config": {
@@ -122,6 +154,9 @@ class Study:
                 "provenance": prov,
             },
             "wings": self.wings(),
+            "status_counts": self.status_counts(),
+            "chunks": self.chunks,
+            "results_sha256": results_sha256,
         }
 
     def csv_columns(self) -> dict:
@@ -153,34 +188,95 @@ class Study:
         return cols
 
     def save(self, out: str | Path) -> None:
-        """Write ``sweep.csv`` and ``summary.json`` into ``out`` (atomically)."""
+        """Write ``sweep.csv``, ``summary.json`` and ``README.txt`` into ``out`` (atomically).
+
+        ``summary.json`` is written last: its presence marks a finished run.
+        """
         out = Path(out)
-        write_csv(out / "sweep.csv", self.csv_columns())
-        write_json(out / "summary.json", self.summary())
+        text = write_csv(out / "sweep.csv", self.csv_columns())
+        write_readme(out, README_FILES, title="flapjax sweep: frequency sweep of the resonant actuator")
+        write_json(out / "summary.json", self.summary(hashlib.sha256(text.encode()).hexdigest()))
 
 
-def run_study(problem: Problem, *, progress: bool = False) -> Study:
+README_FILES = {
+    "summary.json": "per-wing characteristic frequencies and amplitudes (SI / Hz / deg), status counts, "
+                    "chunk counts, the resolved config, its hash and provenance (versions, devices, time)",
+    "sweep.csv": "one row per (grid, wing, frequency): simulated steady state and eq. (31) theory; "
+                 "an empty cell is a non-finite value, and its row's status says why",
+    "chunks/": "resumable chunks of the simulated points (chunk-NNNNN.npz + manifest.json); "
+               "rerun with the same --out to resume an interrupted run",
+    "*.png": "figures 7(d), 8, 9 and 11(c, d) of Zhang & Deng (2017) (unless --no-plots)",
+}
+
+
+def _flat_points(problem: Problem, s):
+    """The study's (wing, frequency) points, flattened wing-major: paper grid, then fine grid."""
+    both = np.concatenate([problem.paper_frequency_hz, problem.frequency_hz])
+    F = both.shape[0]
+    flat_s = jax.tree.map(lambda x: jnp.repeat(x, F, axis=0), s)
+    W = len(problem.names)
+    V = jnp.full((W * F,), problem.amplitude, dtype=jnp.float64)
+    Omega = jnp.asarray(np.tile(2 * np.pi * both, W), dtype=jnp.float64)
+    return both, flat_s, V, Omega
+
+
+def chunk_plan(problem: Problem, chunk_size: int = DEFAULT_CHUNK_SIZE) -> tuple[str, int, int]:
+    """(key, points, chunk size) of a study's resumable chunks, as :func:`run_study` uses them."""
+    from .config import config_hash
+
+    n = len(problem.names) * (len(problem.paper_frequency_hz) + len(problem.frequency_hz))
+    return "sweep:" + config_hash(problem.resolved), n, max(1, min(int(chunk_size), n))
+
+
+def run_study(
+    problem: Problem,
+    *,
+    progress: bool = False,
+    chunk_dir: str | Path | None = None,
+    chunk_size: int = DEFAULT_CHUNK_SIZE,
+) -> Study:
     """Run a problem's paper-grid and fine-grid sweeps and refine its characteristic frequencies.
+
+    The (wing, frequency) points of both grids are simulated in chunks of
+    ``chunk_size`` through :func:`flapjax.chunks.run_chunked`: with ``chunk_dir``
+    each finished chunk is saved there atomically, and a rerun on the same folder
+    (same config, same chunk size) reuses the finished chunks. Every chunk is padded
+    to ``chunk_size`` points, so one compiled program serves them all and the
+    result does not depend on which chunks were reused.
 
     Arguments:
         problem: a loaded :class:`~flapjax.problem.Problem`.
         progress: show a progress bar on a terminal.
+        chunk_dir: folder of the resumable chunks (``None``: in memory only).
+        chunk_size: points per chunk.
 
     Returns:
-        A :class:`Study`.
+        A :class:`Study` (``study.chunks`` holds the chunk counts).
     """
-    from .progress import progress as bar
+    from .chunks import run_chunked
 
     s = problem.systems()
     W = len(problem.names)
-    total = W * (len(problem.frequency_hz) + len(problem.paper_frequency_hz))
-    with bar(total=total, desc="sweep", unit="pt") as pb:
-        tick = pb.update if progress else None
-        # one batch for both grids: one compiled chunk shape serves the whole study
-        n_paper = len(problem.paper_frequency_hz)
-        both = np.concatenate([problem.paper_frequency_hz, problem.frequency_hz])
-        res = sweep(s, problem.amplitude, both, problem.options, progress=tick)
-        split = lambda sl: jax.tree.map(lambda a: a[..., sl], res)
-        paper, fine = split(slice(0, n_paper)), split(slice(n_paper, None))
-    ch = characteristic_frequencies(s, problem.amplitude, fine, problem.options)
-    return Study(problem, fine, paper, ch)
+    n_paper = len(problem.paper_frequency_hz)
+    both, flat_s, V, Omega = _flat_points(problem, s)
+    key, n, size = chunk_plan(problem, chunk_size)  # a chunk never pads beyond the whole study
+
+    def compute(start, stop):
+        idx = np.minimum(np.arange(start, start + size), n - 1)  # pad: one shape for every chunk
+        part = jax.tree.map(lambda x: x[idx], (flat_s, V, Omega))
+        out = batch_simulate(*part, problem.options, chunk=size)
+        return {f: np.asarray(getattr(out, f))[: stop - start] for f in _STATE_FIELDS}
+
+    res = run_chunked(chunk_dir, n, size, compute, key=key, desc="sweep", progress=progress)
+    sim = SteadyState(**{f: jnp.asarray(res.arrays[f].reshape(W, -1)) for f in _STATE_FIELDS})
+    A, Av, L, E = analytic_curves(s, jnp.full((W,), problem.amplitude, dtype=jnp.float64), 2 * np.pi * jnp.asarray(both))
+    full = SweepResult(jnp.asarray(both), sim, A, Av, L, E)
+    split = lambda sl: jax.tree.map(lambda a: a[..., sl], full)
+    paper, fine = split(slice(0, n_paper)), split(slice(n_paper, None))
+    from .progress import progress as bar
+
+    with bar(total=1, desc="refine characteristic frequencies", unit="step", disable=not progress) as pb:
+        ch = characteristic_frequencies(s, problem.amplitude, fine, problem.options)
+        pb.update(1)
+    chunks = {"total": res.total, "computed": res.computed, "reused": res.reused, "chunk_size": size, "points": n}
+    return Study(problem, fine, paper, ch, chunks)

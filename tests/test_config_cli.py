@@ -78,7 +78,7 @@ def test_malformed_config_subprocess_has_no_traceback(tmp_path):
     r = subprocess.run([sys.executable, "-m", "flapjax.cli", "sweep", str(p)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr
-    assert r.stderr.strip() == f"error: {p}: air.density: must be positive, got 0"
+    assert r.stderr.strip() == f"error: {p}: air.density: must be positive, got 0 kg/m^3"
 
 
 def test_units_and_inheritance(tmp_path):
@@ -109,13 +109,51 @@ def test_config_show(capsys):
     assert len(out["wings"]) == 10
 
 
+@pytest.mark.parametrize("name,command,probe", [
+    ("zhang2017.toml", "sweep", lambda c: c["actuator"]["spring"]["stiffness"] == 0.00588),
+    ("linkage.toml", "linkage", lambda c: c["linkage"]["L1"] == 0.005),
+    ("vejdani2022.toml", "hover", lambda c: abs(c["body"]["mass"] - 8.7e-3) < 1e-15),
+    ("control.toml", "control", lambda c: c["optimiser"]["starts"] == 8 and "body" in c),
+])
+def test_config_show_detects_every_command(capsys, name, command, probe):
+    from flapjax.config import configs_dir
+
+    assert main(["config", "show", str(configs_dir() / name)]) == 0
+    cap = capsys.readouterr()
+    assert probe(json.loads(cap.out)) and f"`flapjax {command}`" in cap.err
+    assert main(["config", "show", str(configs_dir() / name), "--command", command, "-q"]) == 0
+    assert probe(json.loads(capsys.readouterr().out))
+
+
+def test_config_show_units_and_detection(tmp_path, capsys):
+    p = _write(tmp_path, '[wing]\nlength = "80 mm"\n')  # a hover table
+    assert main(["config", "show", str(p), "-q"]) == 0
+    assert json.loads(capsys.readouterr().out)["wing"]["length"] == pytest.approx(0.08, rel=1e-15)
+    p = _write(tmp_path, '[linkage]\nL2 = "2 cm"\n', "l.toml")
+    assert main(["config", "show", str(p), "-q"]) == 0
+    assert json.loads(capsys.readouterr().out)["linkage"]["L2"] == pytest.approx(0.02, rel=1e-15)
+    p = _write(tmp_path, "[linkage]\nL1 = 5\n[control]\nstate = \"full\"\n", "mix.toml")
+    assert main(["config", "show", str(p)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "mixes tables of the control and linkage configs" in err[0]
+    assert main(["config", "show", str(p), "--command", "nope"]) == 2
+    assert "--command: no config for 'nope'" in capsys.readouterr().err
+
+
 def test_help_shows_examples(capsys):
+    from flapjax.cli import _load_commands
+
     with pytest.raises(SystemExit):
         main(["--help"])
     assert "flapjax sweep configs/zhang2017.toml" in capsys.readouterr().out
-    with pytest.raises(SystemExit):
-        main(["sweep", "--help"])
-    assert "example:" in capsys.readouterr().out
+    mods = _load_commands()
+    assert {"sweep", "bench", "linkage", "hover", "control", "config"} <= set(mods)
+    for name, mod in mods.items():
+        with pytest.raises(SystemExit):
+            main([name, "--help"])
+        out = capsys.readouterr().out
+        assert "example:" in out and mod.EXAMPLE in out, name
+        assert "--quiet" in out and "--verbose" in out, name
 
 
 def test_sweep_cli_end_to_end(tmp_path, capsys):
@@ -123,7 +161,10 @@ def test_sweep_cli_end_to_end(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["sweep", str(cfg), "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary) == {"flapjax_version", "config", "wings"}
+    assert set(summary) == {"flapjax_version", "config", "wings", "status_counts", "chunks", "results_sha256"}
+    assert summary["chunks"]["computed"] == summary["chunks"]["total"] and summary["chunks"]["reused"] == 0
+    assert summary["status_counts"]["failed_elements"] == 0
+    assert "sweep.csv" in (out / "README.txt").read_text()
     assert [w["name"] for w in summary["wings"]] == ["a", "b"]
     for w in summary["wings"]:
         assert tuple(w) == SUMMARY_WING_KEYS

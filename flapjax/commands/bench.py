@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import sys
 
 HELP = "benchmark the Table I sweep (10 wings x 251 frequencies) against a scipy solve_ivp loop"
 EXAMPLE = "flapjax bench --json > bench.json"
@@ -17,9 +16,11 @@ def add_arguments(p):
 
 def run(args) -> int:
     from ..benchmark import run_benchmark
+    from ..progress import info
 
     scaling = tuple(n for n in (10, 100, 1000, 10000) if n <= args.max_wings)
-    log = (lambda *a: print(*a, file=sys.stderr)) if args.json else print
+    # with --json the results are the JSON on stdout and the log lines are informational (stderr, not with --quiet)
+    log = info if args.json else print
     out = run_benchmark(scipy_points=args.scipy_points, scaling=scaling, progress=True, log=log)
     if args.json:
         print(json.dumps(out, indent=2))

@@ -10,6 +10,13 @@ EXAMPLE = "flapjax control configs/control.toml --out results/control"
 
 # the tables of configs/control.toml that are not hover-model tables
 CONTROL_TABLES = ("control", "optimiser", "recovery", "basin")
+# top-level tables that identify a control config (for `flapjax config show`): its own and the hover model's
+CONFIG_TABLES = CONTROL_TABLES + ("body", "wing", "aero", "limit_cycle", "output")
+
+
+def resolve_config(path) -> dict:
+    """The fully resolved control config (over configs/control.toml and configs/vejdani2022.toml, SI units)."""
+    return load_control_config(path)
 
 
 def _schema():
@@ -57,7 +64,7 @@ def _schema():
 
 def load_control_config(path=None) -> dict:
     """``configs/control.toml`` (and ``path`` over it) merged over ``configs/vejdani2022.toml``, validated."""
-    from ..config import deep_merge, default_config_path, load_toml, validate
+    from ..config import ConfigError, deep_merge, default_config_path, load_toml, validate
     from ..hover import SCHEMA as HOVER_SCHEMA
 
     raw = load_toml(default_config_path("control"))
@@ -69,13 +76,39 @@ def load_control_config(path=None) -> dict:
                            {k: v for k, v in raw.items() if k not in CONTROL_TABLES})
     schema = dict(HOVER_SCHEMA)
     schema.update(_schema())
-    return validate(deep_merge(hover_raw, {k: v for k, v in raw.items() if k in CONTROL_TABLES}), schema, file=file)
+    cfg = validate(deep_merge(hover_raw, {k: v for k, v in raw.items() if k in CONTROL_TABLES}), schema, file=file)
+    _check_hover_part(cfg, file)
+    lc_file = cfg["control"]["limit_cycle_file"]
+    if lc_file and not Path(lc_file).is_file():
+        raise ConfigError(file, "control.limit_cycle_file", f"no such file: {lc_file}")
+    return cfg
+
+
+def _check_hover_part(cfg, file):
+    """The hover model's combination checks (as in :func:`flapjax.hover.load_hover_config`)."""
+    from ..config import ConfigError
+
+    if len(cfg["body"]["inertia"]) != 3:
+        raise ConfigError(file, "body.inertia", f"expected 3 values, got {len(cfg['body']['inertia'])}")
+    fb = cfg["limit_cycle"]["fraction_bounds"]
+    if len(fb) != 2 or not fb[0] < fb[1]:
+        raise ConfigError(file, "limit_cycle.fraction_bounds", f"expected [low, high] with low < high, got {fb}")
 
 
 def add_arguments(parser):
     parser.add_argument("config", nargs="?", default=None, metavar="CONFIG",
                         help="TOML merged over the shipped configs/control.toml (and configs/vejdani2022.toml)")
     parser.add_argument("--out", metavar="DIR", default=None, help="output folder (default: results/control-<time>)")
+    parser.add_argument("--allow-failures", action="store_true",
+                        help="exit 0 even if the gain design or a recovery has a non-ok status")
+
+
+README_FILES = {
+    "summary.json": "spectral radius before/after, weights q, r and gain K, the Nelder-Mead baseline, recoveries "
+                    "(each with a status), basin of attraction, status counts, resolved config and provenance",
+    "gain.json": "the gain K, reduction P, limit cycle (x*, u*) and reduced Jacobians A_r, B_r",
+    "*.png": "controlled time intervals, loads, closed-loop eigenvalues, recovery errors, basin of attraction",
+}
 
 
 def _limit_cycle(cfg, p):
@@ -101,7 +134,9 @@ def _limit_cycle(cfg, p):
         res = float(jnp.max(jnp.abs((x1 - x) / state_scale(p, jnp.asarray(u)))))
         if int(st) == 0 and res < 1e-8:
             return x, u, f"file {f} (periodicity residual {res:.1e})"
-        print(f"control: {f} is not a limit cycle of this model (residual {res:.1e}); solving")
+        from ..progress import info
+
+        info(f"control: {f} is not a limit cycle of this model (residual {res:.1e}); solving")
     shape0 = np.array([lc_cfg["period_guess"], lc_cfg["downstroke_fraction"], lc_cfg["downstroke_bias_guess"],
                        lc_cfg["upstroke_bias"], 0.0, 0.0])
     fb = tuple(lc_cfg["fraction_bounds"])
@@ -205,6 +240,8 @@ def _plots(out: Path, sim, u_star, loads, eig0, eig1, basin_rows, errors):
 
 
 def run(args) -> int:
+    import collections
+
     import equinox as eqx
     import jax
     import jax.numpy as jnp
@@ -216,9 +253,9 @@ def run(args) -> int:
     from flapjax.control import dlqr
     from flapjax.hover import NEUTRAL_STATES, neutral_directions, params_from_config, poincare_jacobians, \
         poincare_map, state_scale, wingbeat
-    from flapjax.io import fresh_run_dir, provenance, write_json
+    from flapjax.io import fresh_run_dir, mark_nonfinite, provenance, write_json, write_readme
     from flapjax.progress import progress
-    from flapjax.status import Status
+    from flapjax.status import Status, count_status
 
     cfg = load_control_config(args.config)
     p = params_from_config(cfg)
@@ -314,13 +351,14 @@ def run(args) -> int:
         sp = sims["pitch"]
         loads = _loads_over_beats(p, dict(x=sp["x"][:16], u=sp["u"][:15]), steps * k)  # first 15 beats
     except Exception as e:  # plots must not fail the run
-        print(f"control: loads plot skipped ({e})")
+        from flapjax.progress import info
+
+        info(f"control: loads plot skipped ({e})")
         loads = None
     _plots(out, sims["pitch"], np.asarray(u_star), loads, eig0, eig1, basin_rows, errors)
     bar.update(1)
     bar.close()
 
-    ok = (wr.status == Status.OK and wr.spectral_radius < 1.0 and int(st) == 0)
     x_names = ["x", "y", "z", "roll", "pitch", "yaw", "x_dot", "y_dot", "z_dot", "roll_dot", "pitch_dot", "yaw_dot"]
     summary = {
         "spectral_radius_initial": rho0,
@@ -341,7 +379,7 @@ def run(args) -> int:
         "linear_prediction": lin,
         "basin": basin_rows,
         "basin_wall_s": basin_s,
-        "status": "ok" if ok else "failed",
+        "status": Status(max(int(wr.status), int(st), 0 if wr.spectral_radius < 1.0 else int(Status.UNSTABLE))).name.lower(),
         "state": cfg["control"]["state"],
         "state_names": [x_names[i] for i in free],
         "u_names": ["t_R1", "t_R2", "t_R3", "t_R4", "t_L1", "t_L3"],
@@ -355,13 +393,26 @@ def run(args) -> int:
         "basin_criterion": f"status ok and scaled error after {bc['wingbeats']} beats < {bc['tolerance']} x initial",
         "limit_cycle": {"source": lc_source, "x_star": x_star, "u_star": u_star, "T_ref": float(np.sum(u_star[:4]))},
         "total_wall_s": time.perf_counter() - t_start,
-        "provenance": provenance(cfg),
+        "status_counts": {
+            "recovery": dict(collections.Counter(r["status"] for r in recovery)),
+            "optimiser": count_status([wr.status]),
+            "jacobians": count_status([int(st)]),
+        },
+        "provenance": provenance(cfg, config_file=args.config or "configs/control.toml", include_config=True),
     }
-    write_json(out / "summary.json", summary)
+    mark_nonfinite(summary, exempt=("baseline", "optimiser", "dare_vs_scipy_rel_error", "basin", "recovery",
+                                    "open_loop_eigenvalues", "linear_prediction"))
     write_json(out / "gain.json", {"K": K, "P": P, "x_star": x_star, "u_star": u_star, "A_r": Ar, "B_r": Br})
+    write_readme(out, README_FILES, title="flapjax control: per-wingbeat LQR of the hover model (Vejdani et al. 2022)")
+    write_json(out / "summary.json", summary)
     pr = next(r for r in recovery if r["perturbation"] == "pitch")
     print(f"control: {summary['status']}  rho {rho0:.4f} -> {wr.spectral_radius:.4f} ({wr.evaluations} evals, "
           f"{wr.wall_s:.1f} s); Nelder-Mead {nm['spectral_radius']:.4f} ({nm['evaluations']} evals, "
           f"{nm['wall_s']:.1f} s); pitch: {pr['wingbeats_to_1pct']} beats to 1 %, "
           f"max |dT|/T {100 * pr['max_period_change']:.2f} %  -> {out}")
-    return 0 if ok else 1
+    if summary["status"] != "ok" and not args.allow_failures:
+        import sys
+
+        print(f"error: control status {summary['status']}; use --allow-failures to exit 0", file=sys.stderr)
+        return 1
+    return 0

@@ -9,10 +9,32 @@ HELP = "find the 3D hovering limit cycle (multiple shooting), its Floquet multip
 EXAMPLE = "flapjax hover configs/vejdani2022.toml --out results/hover"
 
 
+# top-level tables that identify a hover config (for `flapjax config show`)
+CONFIG_TABLES = ("body", "wing", "aero", "limit_cycle", "output")
+
+
+def resolve_config(path) -> dict:
+    """The fully resolved hover config (merged over configs/vejdani2022.toml, SI units)."""
+    from ..hover import load_hover_config
+
+    return load_hover_config(path)
+
+
 def add_arguments(parser):
     parser.add_argument("config", nargs="?", default=None, metavar="CONFIG",
                         help="TOML merged over the shipped configs/vejdani2022.toml")
     parser.add_argument("--out", metavar="DIR", default=None, help="output folder (default: results/hover-<time>)")
+    parser.add_argument("--allow-failures", action="store_true",
+                        help="exit 0 even if the limit cycle has a non-ok status")
+
+
+README_FILES = {
+    "summary.json": "the hover limit cycle: period, time intervals u*, state x*, residuals, mean loads and power, "
+                    "Floquet multipliers, status and status counts, resolved config and provenance",
+    "jacobians.json": "Poincare-map Jacobians dP/dx, dP/du at (x*, u*) (reusable by `flapjax control` "
+                      "through control.limit_cycle_file)",
+    "*.png": "wing kinematics, aero loads, wing torques and body states along the limit cycle",
+}
 
 
 def _plots(out: Path, sim, p, T):
@@ -89,8 +111,8 @@ def run(args) -> int:
     import numpy as np
 
     import flapjax  # noqa: F401
-    from flapjax.io import fresh_run_dir, provenance, write_json
-    from flapjax.progress import progress
+    from flapjax.io import fresh_run_dir, mark_nonfinite, provenance, write_json, write_readme
+    from flapjax.progress import debug, progress
     from flapjax.status import Status
     from flapjax.hover import (cycle_means, find_limit_cycle, floquet, load_hover_config, params_from_config,
                                simulate_cycle)
@@ -149,13 +171,23 @@ def run(args) -> int:
         "shooting_residual": lc.shooting_residual,
         "newton_iterations": lc.iterations,
         "solve_time_s": solve_s,
-        "provenance": provenance(cfg),
+        "status_counts": {"limit_cycle": {Status(lc.status).name.lower(): 1}},
+        "provenance": provenance(cfg, config_file=args.config or "configs/vejdani2022.toml", include_config=True),
     }
-    write_json(out / "summary.json", summary)
+    mark_nonfinite(summary, exempt=("floquet_multipliers", "max_floquet_modulus_non_neutral"))
+    debug(f"hover: limit cycle solved in {solve_s:.2f} s")
     write_json(out / "jacobians.json", {"dP_dx": fl["A"], "dP_du": fl["B"], "x_star": lc.x_star,
-                                        "u_star": lc.u_star, "steps": steps, "segments_per_interval": k})
+                                        "u_star": lc.u_star, "steps": steps, "segments_per_interval": k,
+                                        "status": summary["status"]})
     _plots(out, sim, p, T)
+    write_readme(out, README_FILES, title="flapjax hover: 3D hovering limit cycle (Vejdani et al. 2022)")
+    write_json(out / "summary.json", summary)
     print(f"hover: {summary['status']}  f = {1 / T:.3f} Hz  residual = {lc.periodicity_residual:.2e}  "
           f"F_z/W = {float(cm['mean_force_N'][2]) / float(p.weight):.9f}  P = {summary['mean_power_W']:.4f} W  "
           f"max |lambda| = {summary['max_floquet_modulus_non_neutral']:.4f}  -> {out}")
-    return 0 if lc.status == Status.OK else 1
+    if summary["status"] != "ok" and not args.allow_failures:
+        import sys
+
+        print(f"error: limit cycle status {summary['status']}; use --allow-failures to exit 0", file=sys.stderr)
+        return 1
+    return 0

@@ -16,6 +16,9 @@ from ..config import ConfigError, Field, deep_merge, default_config_path, load_t
 HELP = "four-bar flapping linkage: kinematics, symmetry design of L1..L4, motor profiles"
 EXAMPLE = "flapjax linkage configs/linkage.toml --out results/linkage"
 
+# top-level tables that identify a linkage config (for `flapjax config show`)
+CONFIG_TABLES = ("linkage", "design", "plot", "inverse")
+
 SCHEMA = {
     "linkage": {
         "L1": Field(float, 5.0, unit="mm", si="m", positive=True, doc="crank length"),
@@ -63,6 +66,55 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("config", nargs="?", default=None, metavar="CONFIG",
                         help="TOML config (merged over the shipped configs/linkage.toml)")
     parser.add_argument("--out", default=None, metavar="DIR", help="output folder (default: a fresh results/linkage-*)")
+    parser.add_argument("--allow-failures", action="store_true",
+                        help="exit 0 even if the design or the motor profile has a non-ok status")
+
+
+README_FILES = {
+    "summary.json": "optimised link lengths (m), J_design before/after, the Nelder-Mead baselines, per-start "
+                    "statuses and status counts, the motor profile summary, resolved config and provenance",
+    "motor_profile.csv": "motor angle, speed, acceleration and torques over one wingbeat (inverse kinematics), "
+                         "with a per-sample status",
+    "kinematics.csv": "wing angle, transmission G and transmission angle of the optimised linkage vs crank angle",
+    "starts.csv": "every multi-start: starting and final link ratios, J_design, violation, evaluations, status",
+    "*.png": "Fig. 3 (phi_dot vs phi), phi/G vs beta, mechanism drawings, optimisation history, motor profile",
+}
+
+
+def resolve_config(path) -> dict:
+    """The fully resolved linkage config (defaults merged, SI units), checked as :func:`load_config` does."""
+    return load_config(path)
+
+
+def check_config(path: str | None) -> tuple[dict, Path]:
+    """The cheap part of :func:`load_config`: schema, bounds and assembly of the initial linkage.
+
+    Returns:
+        ``(cfg, file)``: the validated config (SI) and the file named in errors.
+    """
+    from .. import linkage as L
+
+    dpath = default_config_path("linkage")
+    raw = load_toml(dpath)
+    file = dpath
+    if path is not None:
+        raw = deep_merge(raw, load_toml(path))
+        file = Path(path)
+    cfg = validate(raw, SCHEMA, file=file)
+    d = cfg["design"]
+    if len(cfg["inverse"]["segments"]) != 4:
+        raise ConfigError(file, "inverse.segments", f"needs four time fractions t1..t4 / T, got {len(cfg['inverse']['segments'])}")
+    if d["ratio_min"] <= 1.0:
+        raise ConfigError(file, "design.ratio_min", "must be > 1 so that the crank L1 is the shortest link (Grashof)")
+    if d["ratio_max"] <= d["ratio_min"]:
+        raise ConfigError(file, "design.ratio_max", "must exceed design.ratio_min")
+    if d["free_gear_ratio"] and d["gear_ratio_max"] <= d["gear_ratio_min"]:
+        raise ConfigError(file, "design.gear_ratio_max", "must exceed design.gear_ratio_min")
+    lk = L.make_linkage(*(cfg["linkage"][k] for k in ("L1", "L2", "L3", "L4", "gear_ratio")))
+    problems = L.check_linkage(lk)
+    if problems:
+        raise ConfigError(file, "linkage", "linkage cannot assemble: " + "; ".join(problems))
+    return cfg, file
 
 
 def load_config(path: str | None) -> dict:
@@ -76,26 +128,9 @@ def load_config(path: str | None) -> dict:
     """
     from .. import linkage as L
 
-    dpath = default_config_path("linkage")
-    raw = load_toml(dpath)
-    file = dpath
-    if path is not None:
-        raw = deep_merge(raw, load_toml(path))
-        file = Path(path)
-    cfg = validate(raw, SCHEMA, file=file)
+    cfg, file = check_config(path)
     d = cfg["design"]
-    if len(cfg["inverse"]["segments"]) != 4:
-        raise ConfigError(file, "inverse.segments", "needs four time fractions t1..t4 / T")
-    if d["ratio_min"] <= 1.0:
-        raise ConfigError(file, "design.ratio_min", "must be > 1 so that the crank L1 is the shortest link (Grashof)")
-    if d["ratio_max"] <= d["ratio_min"]:
-        raise ConfigError(file, "design.ratio_max", "must exceed design.ratio_min")
-    if d["free_gear_ratio"] and d["gear_ratio_max"] <= d["gear_ratio_min"]:
-        raise ConfigError(file, "design.gear_ratio_max", "must exceed design.gear_ratio_min")
     lk = L.make_linkage(*(cfg["linkage"][k] for k in ("L1", "L2", "L3", "L4", "gear_ratio")))
-    problems = L.check_linkage(lk)
-    if problems:
-        raise ConfigError(file, "linkage", "linkage cannot assemble: " + "; ".join(problems))
     prob = _problem(cfg, lk)
     best = L.max_feasible_stroke(prob)
     if best < d["stroke_deg"]:
@@ -129,7 +164,7 @@ def run(args) -> int:
     from .. import io
     from .. import linkage as L
     from ..progress import progress
-    from ..status import Status
+    from ..status import Status, count_status
 
     cfg = load_config(args.config)
     out = Path(args.out) if args.out else io.fresh_run_dir("linkage")
@@ -172,6 +207,7 @@ def run(args) -> int:
     bar.update()
 
     status = int(res.status[b])
+    ik_status = int(jnp.max(mp.status))
     mlo, mhi = L.transmission_angle_range(lk)
     summary = {
         "L1": float(lk.L1), "L2": float(lk.L2), "L3": float(lk.L3), "L4": float(lk.L4),
@@ -205,11 +241,13 @@ def run(args) -> int:
             "min_motor_speed_rpm": float(jnp.min(mp.beta_dot)) * 60 / (2 * math.pi),
             "max_motor_torque_Nm": float(jnp.max(jnp.abs(mp.motor_torque))),
             "forward_check_rel_error": fwd["rel_error"],
-            "status": Status(int(jnp.max(mp.status))).name.lower(),
+            "status": Status(ik_status).name.lower(),
         },
-        "provenance": io.provenance(cfg),
+        "status_counts": {"starts": count_status(res.status), "motor_profile_samples": count_status(mp.status),
+                          "best_design": Status(status).name.lower(), "motor_profile": Status(ik_status).name.lower()},
+        "provenance": io.provenance(cfg, config_file=args.config or default_config_path("linkage"), include_config=True),
     }
-    io.write_json(out / "summary.json", summary)
+    io.mark_nonfinite(summary, exempt=("J_per_start", "baseline", "baseline_reduced", "local_check"))
     io.write_csv(out / "motor_profile.csv", {
         "t_s": t, "phi_rad": phi, "phi_dot_rad_s": pd, "beta_rad": mp.beta, "beta_dot_rad_s": mp.beta_dot,
         "beta_ddot_rad_s2": mp.beta_ddot, "wing_torque_Nm": mp.wing_torque, "motor_torque_Nm": mp.motor_torque,
@@ -223,11 +261,20 @@ def run(args) -> int:
         "L2_L1": res.x[:, 0], "L3_L1": res.x[:, 1], "L4_L1": res.x[:, 2], "gear_ratio": res.x[:, 3],
         "J_design": res.J, "violation": res.violation, "evaluations": res.evaluations, "status": res.status})
     _plots(out, lk0, lk, res, base, base_red, cfg, t, phi, pd, mp)
+    io.write_readme(out, README_FILES, title="flapjax linkage: four-bar linkage design (Vejdani et al. 2022, Sec. 2)")
+    io.write_json(out / "summary.json", summary)
     bar.update()
     bar.close()
     print(f"J_design {J0:.6g} -> {summary['J_design']:.6g} "
           f"(stroke {summary['stroke_deg']:.4f} deg, status {summary['status']}); wrote {out}")
-    return 0 if status == Status.OK else 1
+    failed = summary["status"] != "ok" or summary["inverse_kinematics"]["status"] != "ok"
+    if failed and not args.allow_failures:
+        import sys
+
+        print(f"error: design status {summary['status']}, motor profile status "
+              f"{summary['inverse_kinematics']['status']}; use --allow-failures to exit 0", file=sys.stderr)
+        return 1
+    return 0
 
 
 def _base_summary(base, method):
