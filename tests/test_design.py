@@ -222,3 +222,36 @@ def test_design_config_errors():
 
             build_problem(design_config_from_dict(raw, file="t.toml"))
         assert e.value.key == key, (patch, e.value)
+
+
+_SHARDED = """
+import jax, numpy as np
+from flapjax.design import evaluate_designs, load_design_config
+from flapjax.wing import stack
+assert jax.device_count() == 2, jax.devices()
+cfg = load_design_config()
+v = stack([cfg.vehicle()])
+rng = np.random.default_rng(1)
+X = np.stack([rng.uniform(0.003, 0.02, 300), rng.uniform(6, 20, 300)], axis=1)
+r = evaluate_designs(v, ("actuator.spring.stiffness", "actuator.gear.ratio"), X, np.zeros(300, np.int32))
+np.save(r"{out}", np.stack([r["lift_mean_N"], r["current_peak_A"], r["elasticity_lift"][:, 1]]))
+"""
+
+
+def test_sharded_design_sweep_matches_single_device(tmp_path):
+    """The design sweep's batched_map over 2 forced CPU devices (shard_map) equals the 1-device result."""
+    import os
+    import subprocess
+    import sys
+
+    from flapjax.design import evaluate_designs
+    from flapjax.wing import stack
+
+    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    subprocess.run([sys.executable, "-c", _SHARDED.format(out=tmp_path / "r.npy")], check=True, env=env, timeout=300)
+    sharded = np.load(tmp_path / "r.npy")
+    cfg = load_design_config()
+    rng = np.random.default_rng(1)
+    X = np.stack([rng.uniform(0.003, 0.02, 300), rng.uniform(6, 20, 300)], axis=1)
+    r = evaluate_designs(stack([cfg.vehicle()]), ("actuator.spring.stiffness", "actuator.gear.ratio"), X, np.zeros(300, np.int32))
+    np.testing.assert_allclose(sharded, np.stack([r["lift_mean_N"], r["current_peak_A"], r["elasticity_lift"][:, 1]]), rtol=1e-12)

@@ -216,8 +216,10 @@ def run(args) -> int:
         for c, e in res.constraints.items():
             if not c.startswith("bound:"):
                 print(f"  {c:32s} {e['value']:.6g} (limit {e['limit']:.6g} {e['unit']}){'  ACTIVE' if e['active'] else ''}")
-        if grid:
+        if grid and grid["best_feasible"] is not None:
             print(f"  grid check {grid['points']} points: best feasible {grid['best_feasible']:.6g}, margin {grid['relative_margin']:+.2e} -> optimum is best: {grid['gradient_optimum_is_best']}")
+        elif grid:
+            print(f"  grid check {grid['points']} points: no feasible grid point")
         if sens_check:
             print(f"  sensitivities vs central differences: max rel. error {sens_check['max_rel_error']:.1e} over {sens_check['checked']} entries")
     if cfg.sweep is not None:

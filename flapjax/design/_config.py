@@ -26,7 +26,7 @@ __all__ = ["DESIGN_SCHEMA", "DesignConfig", "load_design_config", "design_config
 DESIGN_SCHEMA = {
     "problem": Field(str, "actuator", choices=("actuator", "linkage", "lqr"), doc="which design problem"),
     "wing": Field(str, None, doc="name of the [[wings]] entry to design (default: the first)"),
-    "objective": Field(str, "max_lift", choices=tuple(OBJECTIVES), doc="objective"),
+    "objective": Field(str, "max_lift", choices=tuple(k for k in OBJECTIVES if k != "weighted"), doc="objective"),
     "frequency": Field(str, "natural", choices=("natural", "free"), doc="drive at ω_n of each design, or make drive.frequency a variable"),
     "method": Field(str, "harmonic", choices=("harmonic", "analytic"), doc="steady state by harmonic balance or by eq. (31)"),
     "starts": Field(int, 8, min=1, max=4096, doc="multi-start count (vmapped)"),

@@ -510,7 +510,7 @@ def grid_check(problem: DesignProblem, result: DesignResult, points: int = 200, 
     feas = np.all(g <= 0.0, axis=1) & (st == Status.OK) & np.isfinite(F)
     opt = result.objective_optimum
     if not feas.any():
-        out = {"points": int(U.shape[0]), "feasible": 0, "best_feasible": None, "best_design": None, "optimum": opt, "relative_margin": None, "gradient_optimum_is_best": True}
+        out = {"points": int(U.shape[0]), "feasible": 0, "best_feasible": None, "best_design": None, "optimum": opt, "relative_margin": None, "gradient_optimum_is_best": None if result.status == "infeasible" else True}
         return (out, None) if return_grid else out
     k = int(np.argmax(np.where(feas, sense * F, -np.inf)))
     margin = sense * (F[k] - opt) / abs(opt)
