@@ -170,15 +170,83 @@ def _sweep(cfg, out, plots, files):
     }, int((~ok).sum())
 
 
+def _other_problem(path):
+    """'linkage' or 'control' when the config is one of those commands' configs, else None."""
+    if path is None:
+        return None
+    from ..config import load_toml
+
+    from ..design._config import DESIGN_SCHEMA
+    from .linkage import SCHEMA as LINKAGE_SCHEMA
+
+    raw = load_toml(path)
+    if any(t in raw for t in ("linkage", "inverse", "plot")):
+        return "linkage"
+    if any(t in raw for t in ("control", "optimiser", "recovery")):
+        return "control"
+    d = raw.get("design")
+    if isinstance(d, dict):  # a [design] table with the linkage problem's keys
+        keys = set(d) - set(DESIGN_SCHEMA) - {"variables"}
+        if keys and keys <= set(LINKAGE_SCHEMA.get("design", {})):
+            return "linkage"
+    return None
+
+
+def _run_other(kind, args) -> int:
+    """Run the linkage (Vejdani et al. Sec. 2) or LQR-weight design by its own command and add the
+    common design keys to its summary.json."""
+    import importlib
+    import json
+
+    from ..io import write_json
+
+    from ..io import fresh_run_dir
+
+    mod = importlib.import_module(f"flapjax.commands.{kind}")
+    if args.out is None:
+        args.out = str(fresh_run_dir("design"))
+    rc = mod.run(args)
+    out = Path(args.out)
+    if not (out / "summary.json").exists():
+        return rc
+    s = json.loads((out / "summary.json").read_text())
+    if kind == "linkage":
+        lc = s.get("local_check") or {}
+        design = {k: s[k] for k in ("L1", "L2", "L3", "L4", "gear_ratio") if k in s}
+        s.update({
+            "problem": {"kind": "linkage", "variables": list(design)},
+            "objective": {"name": "J_design (minimise)", "initial": s.get("J_design_initial"), "optimum": s.get("J_design")},
+            "design": design,
+            "constraints": {"stroke_deg": {"value": s.get("stroke_deg"), "limit": s.get("stroke_deg"), "active": True, "satisfied": (s.get("violation") or 0.0) <= 1e-6},
+                            "transmission_deg": {"value": [s.get("min_transmission_deg"), s.get("max_transmission_deg")], "limit": None, "active": None, "satisfied": s.get("status") == "ok"}},
+            "sensitivities": {},
+            "grid_check": {"points": lc.get("feasible"), "best_feasible": lc.get("J"), "gradient_optimum_is_best": lc.get("better") == 0, "kind": "local neighbourhood check (5 variables: no dense grid)"},
+        })
+    else:
+        s.update({
+            "problem": {"kind": "lqr_weights", "variables": ["q", "r"]},
+            "objective": {"name": "closed-loop spectral radius (minimise)", "initial": s.get("spectral_radius_initial"), "optimum": s.get("spectral_radius")},
+            "design": {"q": s.get("q"), "r": s.get("r")},
+            "constraints": {"log_weight_bound": {"value": None, "limit": s.get("log_weight_bound"), "active": None, "satisfied": True}},
+            "sensitivities": {},
+            "grid_check": None,
+        })
+    write_json(out / "summary.json", s)
+    return rc
+
+
 def run(args) -> int:
     from ..config import ConfigError
     from ..design import load_design_config
     from ..io import provenance, write_json, write_readme
     from ..progress import info
 
+    other = _other_problem(args.config)
+    if other is not None:
+        return _run_other(other, args)
     cfg = load_design_config(args.config)
     if cfg.design is not None and cfg.design["problem"] != "actuator":
-        raise ConfigError(cfg.source, "design.problem", f"{cfg.design['problem']!r}: run `flapjax {'linkage' if cfg.design['problem'] == 'linkage' else 'control'}` with its config (not yet routed through `flapjax design`)")
+        raise ConfigError(cfg.source, "design.problem", f"{cfg.design['problem']!r}: give the {cfg.design['problem']} config itself (configs/{'linkage' if cfg.design['problem'] == 'linkage' else 'control'}.toml)")
     out = _prepare_out(args)
     t0 = time.perf_counter()
     files = {"summary.json": "objective, design, constraints, sensitivities, grid check, evaluations, status, provenance", "README.txt": "this file"}

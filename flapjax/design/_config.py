@@ -135,7 +135,7 @@ def design_config_from_dict(raw: dict, file="<config>") -> DesignConfig:
         raise ConfigError(file, None, "expected a table")
     for table, cmd in (("linkage", "linkage"), ("body", "hover"), ("control", "control")):
         if table in raw:
-            raise ConfigError(file, table, f"this is a {cmd} config; its design problem runs with `flapjax {cmd} CONFIG` (not yet routed through `flapjax design`)")
+            raise ConfigError(file, table, f"this is a {cmd} config: run `flapjax design` (or `flapjax {cmd}`) on it")
     raw = dict(raw)
     d_raw, s_raw = raw.pop("design", None), raw.pop("sweep", None)
     if d_raw is None and s_raw is None:
