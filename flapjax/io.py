@@ -14,19 +14,21 @@ from pathlib import Path
 import numpy as np
 
 __all__ = [
+    "atomic_write",
+    "prepare_out",
     "atomic_write_text", "write_json", "write_csv", "write_readme", "fresh_run_dir", "provenance", "jsonable",
     "nonfinite_keys", "mark_nonfinite",
 ]
 
 
-def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` atomically (temp file in the same folder + rename)."""
+def atomic_write(path: str | os.PathLike, write, *, binary: bool = False) -> None:
+    """Write a file atomically: ``write(f)`` into a temp file in the same folder, fsync, rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name, suffix=".tmp")
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")
     try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb" if binary else "w") as f:
+            write(f)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -34,6 +36,11 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` atomically (temp file in the same folder + rename)."""
+    atomic_write(path, lambda f: f.write(text))
 
 
 def jsonable(x):
@@ -180,6 +187,30 @@ def fresh_run_dir(command: str, base: str | os.PathLike = "results") -> Path:
         i += 1
     p.mkdir(parents=True)
     return p
+
+
+def prepare_out(out, command: str, overwrite: bool = False) -> Path:
+    """The output folder of a run: a fresh ``results/<command>-*`` when ``out`` is ``None``.
+
+    An ``out`` holding a finished run (``summary.json``) is refused unless ``overwrite``,
+    which also drops its saved chunks; an ``out`` with chunks but no summary resumes.
+    """
+    import shutil
+
+    from .config import ConfigError
+
+    if out is None:
+        return fresh_run_dir(command)
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ConfigError(out, "--out", "exists and is not a folder")
+    if (out / "summary.json").exists() and not overwrite:
+        raise ConfigError(out, "--out", "already holds a finished run (summary.json); pass --overwrite or choose another folder")
+    if overwrite:
+        (out / "summary.json").unlink(missing_ok=True)
+        shutil.rmtree(out / "chunks", ignore_errors=True)
+    out.mkdir(parents=True, exist_ok=True)
+    return out
 
 
 def provenance(resolved_config: dict, *, config_file=None, include_config: bool = False) -> dict:

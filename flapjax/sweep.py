@@ -21,11 +21,12 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
+from jax.sharding import Mesh, PartitionSpec as P
 from jaxtyping import Array, Float, Int
 
 from . import resonance as rz
 from .actuator import System
+from .sharding import chunk_size_for, gather, shard_batch
 from .simulate import SimOptions, SteadyState, simulate
 from .status import Status
 
@@ -51,26 +52,6 @@ def _simulate_flat(s: System, V, Omega, opts: SimOptions) -> SteadyState:
     return f(s, V, Omega)
 
 
-def _shard(tree):
-    """Place a chunk's leading (batch) axis across every device (all hosts under jax.distributed)."""
-    devs = jax.devices()
-    if len(devs) == 1:
-        return tree
-    sharding = NamedSharding(Mesh(np.array(devs), ("batch",)), P("batch"))
-    if jax.process_count() == 1:
-        return jax.device_put(tree, sharding)
-    # multi-host: every process holds the whole (small) chunk and supplies its addressable shards
-    return jax.tree.map(lambda x: jax.make_array_from_callback(x.shape, sharding, lambda idx: np.asarray(x)[idx]), tree)
-
-
-def _gather(tree):
-    if jax.process_count() == 1:
-        return tree
-    from jax.experimental import multihost_utils
-
-    return multihost_utils.process_allgather(tree, tiled=True)
-
-
 def batch_simulate(s: System, V, Omega, opts: SimOptions = SimOptions(), *, chunk: int = 8192, progress=None) -> SteadyState:
     """Simulate a flat batch of (system, drive, frequency) elements.
 
@@ -86,17 +67,14 @@ def batch_simulate(s: System, V, Omega, opts: SimOptions = SimOptions(), *, chun
         A :class:`SteadyState` with leading axis n.
     """
     n = int(jnp.shape(Omega)[0])
-    ndev = jax.device_count()
-    # fixed-size chunks: n rounded up to a multiple of 256 (capped at ``chunk``) and of the
-    # device count, so that repeated calls of one size reuse one compilation
-    size = -(-n // 256) * 256
-    chunk = min(chunk, size)
-    chunk = -(-chunk // ndev) * ndev
+    # fixed-size chunks (n rounded up to 256, capped, a multiple of the device count), so that
+    # repeated calls of one size reuse one compilation
+    chunk = chunk_size_for(n, chunk)
     outs = []
     for start in range(0, n, chunk):
         idx = np.minimum(np.arange(start, start + chunk), n - 1)
         part = jax.tree.map(lambda x: x[idx], (s, V, Omega))
-        out = _gather(_simulate_flat(*_shard(part), opts))
+        out = gather(_simulate_flat(*shard_batch(part), opts))
         # bring each chunk to the host before trimming the padding: slicing a sharded array
         # launches another sharded program, which can deadlock XLA:CPU's forced host devices
         out = jax.tree.map(lambda x: np.asarray(x)[: min(chunk, n - start)], out)

@@ -8,7 +8,6 @@ resumable chunks. Both may be present.
 
 from __future__ import annotations
 
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -33,24 +32,6 @@ def add_arguments(p):
     p.add_argument("--overwrite", action="store_true", help="start afresh in an --out that holds a finished run")
     p.add_argument("--allow-failures", action="store_true", help="exit 0 even if the optimum is not verified or some designs failed")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
-
-
-def _prepare_out(args):
-    from ..config import ConfigError
-    from ..io import fresh_run_dir
-
-    if args.out is None:
-        return fresh_run_dir("design")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(out, "--out", "exists and is not a folder")
-    if (out / "summary.json").exists() and not args.overwrite:
-        raise ConfigError(out, "--out", "already holds a finished run (summary.json); pass --overwrite or choose another folder")
-    if args.overwrite:
-        (out / "summary.json").unlink(missing_ok=True)
-        shutil.rmtree(out / "chunks", ignore_errors=True)
-    out.mkdir(parents=True, exist_ok=True)
-    return out
 
 
 def _optimise(cfg, out, plots, files):
@@ -247,7 +228,9 @@ def run(args) -> int:
     cfg = load_design_config(args.config)
     if cfg.design is not None and cfg.design["problem"] != "actuator":
         raise ConfigError(cfg.source, "design.problem", f"{cfg.design['problem']!r}: give the {cfg.design['problem']} config itself (configs/{'linkage' if cfg.design['problem'] == 'linkage' else 'control'}.toml)")
-    out = _prepare_out(args)
+    from ..io import prepare_out
+
+    out = prepare_out(args.out, "design", args.overwrite)
     t0 = time.perf_counter()
     files = {"summary.json": "objective, design, constraints, sensitivities, grid check, evaluations, status, provenance", "README.txt": "this file"}
     summary = {"problem": None}

@@ -9,7 +9,6 @@ refused unless ``--overwrite`` is given.
 
 from __future__ import annotations
 
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -40,24 +39,6 @@ def add_arguments(p):
                    help="simulated points per saved chunk (default 512)")
 
 
-def _prepare_out(args):
-    from ..config import ConfigError
-    from ..io import fresh_run_dir
-
-    if args.out is None:
-        return fresh_run_dir("sweep")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError(out, "--out", "exists and is not a folder")
-    if (out / "summary.json").exists() and not args.overwrite:
-        raise ConfigError(out, "--out", "already holds a finished run (summary.json); pass --overwrite or choose another folder")
-    if args.overwrite:
-        (out / "summary.json").unlink(missing_ok=True)
-        shutil.rmtree(out / "chunks", ignore_errors=True)
-    out.mkdir(parents=True, exist_ok=True)
-    return out
-
-
 def run(args) -> int:
     from ..config import ConfigError
     from ..problem import load_problem
@@ -69,7 +50,9 @@ def run(args) -> int:
     chunk_size = DEFAULT_CHUNK_SIZE if args.chunk_size is None else args.chunk_size
     if chunk_size < 1:
         raise ConfigError(problem.source, "--chunk-size", f"must be a positive integer, got {chunk_size}")
-    out = _prepare_out(args)
+    from ..io import prepare_out
+
+    out = prepare_out(args.out, "sweep", args.overwrite)
     check_folder(out / "chunks", *chunk_plan(problem, chunk_size))
     t0 = time.perf_counter()
     n = len(problem.names) * (len(problem.frequency_hz) + len(problem.paper_frequency_hz))

@@ -244,8 +244,14 @@ def _solve_starts(problem, u0s, scale, opts):
     return jax.vmap(lambda u0: _one_start(problem, u0, scale, opts))(u0s)
 
 
+@eqx.filter_jit
+def _metrics(problem: DesignProblem, u):
+    """Metrics at u, compiled (the host-side reads of optimize would otherwise run op by op)."""
+    return problem.metrics(u)
+
+
 def _scale(problem: DesignProblem, u):
-    m = problem.metrics(u)
+    m = _metrics(problem, u)
     v = float(jnp.abs(problem.objective_value(m)))
     return v if np.isfinite(v) and v > 0 else 1.0
 
@@ -412,8 +418,8 @@ def optimize(problem: DesignProblem, opts: SolverOptions = SolverOptions(), *, u
     F, feasible, k, status = _pick(r, sense, scale, opts)
     u, lam = jnp.asarray(r["u"][k]), jnp.asarray(r["lam"][k])
     sets = (r["at_lo"][k], r["at_hi"][k], r["active"][k])
-    m = problem.metrics(u)
-    m0 = problem.metrics(u_base)
+    m = _metrics(problem, u)
+    m0 = _metrics(problem, u_base)
     mets = {f: float(getattr(m, f)) for f in m.__dataclass_fields__ if f != "status"}
     mets["status"] = status_names(np.asarray(m.status)[None])[0]
     gP, gx = _sensitivities(problem, u, lam, jnp.asarray(scale))
