@@ -14,8 +14,8 @@ def parse(description: str):
 
 
 def study(config):
-    from flapjax.problem import load_problem
-    from flapjax.results import run_study
+    from flapjax.actuator._config import load_problem
+    from flapjax.actuator._study import run_study
 
     return run_study(load_problem(config), progress=True)
 

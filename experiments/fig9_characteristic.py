@@ -9,7 +9,7 @@ relative to f_n, and the peak-amplitude frequency against f_n.
 import matplotlib.pyplot as plt
 
 from _common import out_dir, parse, study, table
-from flapjax.plots import fig9
+from flapjax.actuator._plots import fig9
 
 args = parse(__doc__)
 st = st_ = study(args.config)

@@ -34,10 +34,10 @@ def main():
     import jax.numpy as jnp
     import scipy.linalg
 
-    from flapjax import lqr_design as L
+    from flapjax.control import _weights as L
     from flapjax.cli import main as cli
     from flapjax.commands.control import _limit_cycle, load_control_config
-    from flapjax.control import dlqr
+    from flapjax.control._lqr import dlqr
     from flapjax.hover import (NEUTRAL_STATES, neutral_directions, params_from_config, poincare_jacobians,
                                poincare_map, state_scale)
     from flapjax.io import write_json

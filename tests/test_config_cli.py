@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from flapjax.cli import main
-from flapjax.problem import load_problem
-from flapjax.results import SUMMARY_WING_KEYS
+from flapjax.actuator._config import load_problem
+from flapjax.actuator._study import SUMMARY_WING_KEYS
 
 SMALL = """
 [frequency]

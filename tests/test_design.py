@@ -25,7 +25,7 @@ from flapjax.design import (
     vehicle_metrics,
 )
 from flapjax.design._config import load_design_config
-from flapjax.actuator import lump
+from flapjax.actuator._model import lump
 
 from zd_fixtures import system, table1, wing
 
@@ -227,7 +227,7 @@ def test_design_config_errors():
 _SHARDED = """
 import jax, numpy as np
 from flapjax.design import evaluate_designs, load_design_config
-from flapjax.wing import stack
+from flapjax.actuator._wing import stack
 assert jax.device_count() == 2, jax.devices()
 cfg = load_design_config()
 v = stack([cfg.vehicle()])
@@ -245,7 +245,7 @@ def test_sharded_design_sweep_matches_single_device(tmp_path):
     import sys
 
     from flapjax.design import evaluate_designs
-    from flapjax.wing import stack
+    from flapjax.actuator._wing import stack
 
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
     subprocess.run([sys.executable, "-c", _SHARDED.format(out=tmp_path / "r.npy")], check=True, env=env, timeout=300)

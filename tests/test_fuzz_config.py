@@ -25,7 +25,7 @@ from flapjax.commands import control as control_cmd
 from flapjax.commands import linkage as linkage_cmd
 from flapjax.config import ConfigError, Field
 from flapjax.hover import SCHEMA as HOVER_SCHEMA
-from flapjax.problem import SCHEMA as SWEEP_SCHEMA
+from flapjax.actuator._config import SCHEMA as SWEEP_SCHEMA
 
 SCHEMAS = {
     "sweep": SWEEP_SCHEMA,
@@ -197,7 +197,7 @@ def test_fuzz_ran_enough_examples():
 
 def test_loader_errors_are_config_errors(tmp_path):
     """A few hand-picked documents straight through the loaders (no CLI)."""
-    from flapjax.problem import load_problem
+    from flapjax.actuator._config import load_problem
 
     p = tmp_path / "c.toml"
     for t in ["wings = 3\n", 'wings = [1]\n', "drive = []\n", 'frequency = {start = nan}\n', "[simulation]\nharmonics = 1e3\n"]:

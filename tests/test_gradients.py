@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from flapjax.design import DesignVariables, evaluate
-from flapjax.simulate import SimOptions
+from flapjax.actuator._simulate import SimOptions
 
 from zd_fixtures import table1, wing
 

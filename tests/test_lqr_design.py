@@ -1,4 +1,4 @@
-"""LQR weight optimisation and the per-wingbeat closed loop (flapjax.lqr_design).
+"""LQR weight optimisation and the per-wingbeat closed loop (flapjax.control._weights).
 
 Synthetic systems only (no limit-cycle solve): a small random unstable (A, B), a
 12-state system with four neutral directions of the hover structure, and a linear
@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 import flapjax  # noqa: F401
-from flapjax import lqr_design as L
+from flapjax.control import _weights as L
 from flapjax.cli import main
-from flapjax.control import dlqr
+from flapjax.control._lqr import dlqr
 from flapjax.hover import NEUTRAL_STATES, neutral_directions
 from flapjax.status import Status
 

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy import integrate, optimize
 
-from flapjax import resonance as rz
-from flapjax.simulate import SimOptions, linear_damping_39, simulate
+from flapjax.actuator import _theory as rz
+from flapjax.actuator._simulate import SimOptions, linear_damping_39, simulate
 from flapjax.status import Status
 
 from zd_fixtures import system
@@ -168,7 +168,7 @@ def test_harmonic_balance_matches_transient_on_the_paper_grid():
 
 
 def test_harmonic_balance_flags_a_non_converged_solve():
-    from flapjax.periodic import HarmonicOptions, solve_harmonics
+    from flapjax.actuator._periodic import HarmonicOptions, solve_harmonics
 
     s = system(3)
     _, st, _ = jax.jit(lambda: solve_harmonics(s, 6.0, 2 * np.pi * 30.0, HarmonicOptions(newton_steps=1)))()

@@ -10,10 +10,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from flapjax import resonance as rz
-from flapjax.simulate import SimOptions, simulate
+from flapjax.actuator import _theory as rz
+from flapjax.actuator._simulate import SimOptions, simulate
 from flapjax.status import Status
-from flapjax.sweep import _simulate_flat, batch_simulate, characteristic_frequencies, sweep
+from flapjax.actuator._sweep import _simulate_flat, batch_simulate, characteristic_frequencies, sweep
 
 from zd_fixtures import table1
 
@@ -80,8 +80,8 @@ def test_sharded_sweep_matches_single_device(tmp_path):
     code = textwrap.dedent(
         """
         import jax, numpy as np
-        from flapjax.problem import load_problem
-        from flapjax.sweep import sweep
+        from flapjax.actuator._config import load_problem
+        from flapjax.actuator._sweep import sweep
         assert jax.device_count() == 2, jax.devices()
         p = load_problem()
         s = jax.tree.map(lambda x: x[:3], p.systems())

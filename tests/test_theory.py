@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy import integrate, optimize
 
-from flapjax import resonance as rz
+from flapjax.actuator import _theory as rz
 
 from zd_fixtures import TABLE1_FN_HZ, system, table1
 

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy import integrate
 
-from flapjax.actuator import spring_stiffness_from_wire
-from flapjax.aero import Aero, drag_coefficient, lift_coefficient
-from flapjax.wing import PlanformWing, offset_correction
+from flapjax.actuator._model import spring_stiffness_from_wire
+from flapjax.actuator._aero import Aero, drag_coefficient, lift_coefficient
+from flapjax.actuator._wing import PlanformWing, offset_correction
 
 
 def test_dickinson_coefficients_at_45deg():

@@ -1,4 +1,4 @@
-"""``flapjax bench``: time the Table I sweep against the scipy baseline (see flapjax.benchmark)."""
+"""``flapjax bench``: time the Table I sweep against the scipy baseline (see flapjax.actuator._benchmark)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from ..benchmark import run_benchmark
+    from ..actuator._benchmark import run_benchmark
     from ..progress import info
 
     scaling = tuple(n for n in (10, 100, 1000, 10000) if n <= args.max_wings)

@@ -249,8 +249,8 @@ def run(args) -> int:
     import scipy.linalg
 
     import flapjax  # noqa: F401
-    from flapjax import lqr_design as L
-    from flapjax.control import dlqr
+    from flapjax.control import _weights as L
+    from flapjax.control._lqr import dlqr
     from flapjax.hover import NEUTRAL_STATES, neutral_directions, params_from_config, poincare_jacobians, \
         poincare_map, state_scale, wingbeat
     from flapjax.io import fresh_run_dir, mark_nonfinite, provenance, write_json, write_readme

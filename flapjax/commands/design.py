@@ -83,7 +83,7 @@ def _sweep(cfg, out, plots, files):
     from ..io import write_csv
     from ..progress import info
     from ..status import Status, status_names
-    from ..wing import stack
+    from ..actuator._wing import stack
 
     sw = cfg.sweep
     free = "drive.frequency" in (set(sw["grid"]) | set(sw["zip"]) | set(sw["random"]))

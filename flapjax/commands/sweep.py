@@ -22,7 +22,7 @@ CONFIG_TABLES = ("wings", "actuator", "drive", "frequency", "air", "aero", "simu
 
 def resolve_config(path) -> dict:
     """The fully resolved sweep config (defaults merged, SI units)."""
-    from ..problem import load_problem
+    from ..actuator._config import load_problem
 
     return load_problem(path).resolved
 
@@ -41,10 +41,10 @@ def add_arguments(p):
 
 def run(args) -> int:
     from ..config import ConfigError
-    from ..problem import load_problem
+    from ..actuator._config import load_problem
     from ..progress import debug, info
     from ..chunks import check_folder
-    from ..results import DEFAULT_CHUNK_SIZE, chunk_plan, run_study
+    from ..actuator._study import DEFAULT_CHUNK_SIZE, chunk_plan, run_study
 
     problem = load_problem(args.config)
     chunk_size = DEFAULT_CHUNK_SIZE if args.chunk_size is None else args.chunk_size
@@ -69,7 +69,7 @@ def run(args) -> int:
     debug(f"study computed in {time.perf_counter() - t0:.2f} s ({ch['points']} points, chunk size {ch['chunk_size']})")
     study.save(out)
     if not args.no_plots:
-        from ..plots import save_all
+        from ..actuator._plots import save_all
 
         save_all(study, out)
     dt = time.perf_counter() - t0

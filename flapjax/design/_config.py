@@ -16,9 +16,9 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..config import ConfigError, Field, default_config_path, load_toml, to_si, validate
-from ..problem import Problem, problem_from_dict
+from ..actuator._config import Problem, problem_from_dict
 from ._problem import CONSTRAINTS, OBJECTIVES, DesignProblem
-from ..wing import PlanformWing
+from ..actuator._wing import PlanformWing
 from ._vehicle import PARAMETERS, Vehicle, parameter_names
 
 __all__ = ["DESIGN_SCHEMA", "DesignConfig", "load_design_config", "design_config_from_dict", "build_problem", "parameter_value"]
@@ -54,7 +54,7 @@ class DesignConfig:
     """A loaded design config.
 
     Attributes:
-        problem: the resonant-actuator :class:`~flapjax.problem.Problem` (wings, actuator, ...).
+        problem: the resonant-actuator :class:`~flapjax.actuator._config.Problem` (wings, actuator, ...).
         design: the validated ``[design]`` table (SI), or ``None``.
         sweep: ``{"grid": {path: values}, "zip": {path: values}, "random": {path: (lo, hi)},
             "chunk_size", "random_samples", "seed", "log_uniform"}`` (SI), or ``None``.

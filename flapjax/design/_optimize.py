@@ -29,7 +29,7 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from ..periodic import _gauss_solve
+from ..linalg import gauss_solve as _gauss_solve
 from ..sharding import batched_map
 from ..status import Status, status_names
 from ._problem import CONSTRAINTS, OBJECTIVES, DesignProblem

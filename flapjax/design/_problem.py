@@ -21,7 +21,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ..periodic import HarmonicOptions
+from ..actuator._periodic import HarmonicOptions
 from ._vehicle import Vehicle, VehicleMetrics, set_values, vehicle_metrics
 
 __all__ = ["OBJECTIVES", "CONSTRAINTS", "DesignProblem"]
@@ -60,7 +60,7 @@ class DesignProblem(eqx.Module):
         weights: for ``objective = "weighted"``: w in w·(lift, efficiency, −power).
         method: ``"harmonic"`` or ``"analytic"`` metrics (static).
         harmonics: harmonic-balance options (plain-jnp linear solves by default, see
-            :class:`~flapjax.periodic.HarmonicOptions`).
+            :class:`~flapjax.actuator._periodic.HarmonicOptions`).
     """
 
     base: Vehicle

@@ -24,12 +24,12 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
-from .. import resonance as rz
-from ..actuator import Actuator, Spring, WireSpring, lump
-from ..aero import Aero
-from ..periodic import HarmonicOptions, steady_state_harmonic
+from ..actuator import _theory as rz
+from ..actuator._model import Actuator, Spring, WireSpring, lump
+from ..actuator._aero import Aero
+from ..actuator._periodic import HarmonicOptions, steady_state_harmonic
 from ..status import Status
-from ..wing import PlanformWing, Wing
+from ..actuator._wing import PlanformWing, Wing
 
 __all__ = ["Vehicle", "Parameter", "PARAMETERS", "parameter", "parameter_names", "set_values", "get_values", "VehicleMetrics", "vehicle_metrics"]
 
@@ -40,7 +40,7 @@ class Vehicle(eqx.Module):
     """Wing + actuator + air + drive of the resonant actuator (SI).
 
     Fields:
-        wing: :class:`~flapjax.wing.Wing` (Table I form) or :class:`~flapjax.wing.PlanformWing`.
+        wing: :class:`~flapjax.actuator._wing.Wing` (Table I form) or :class:`~flapjax.actuator._wing.PlanformWing`.
         actuator: motor, gear, spring (stiffness or wire geometry, eq. (45)) and drive kind.
         aero: air density and angle of attack.
         drive_amplitude: V (voltage drive, volts) or I (current drive, amperes).
@@ -206,7 +206,7 @@ def vehicle_metrics(v: Vehicle, method: str = "harmonic", harmonics: HarmonicOpt
     Arguments:
         v: the vehicle.
         method: ``"harmonic"`` (periodic steady state of eq. (11) by harmonic balance,
-            :mod:`flapjax.periodic`) or ``"analytic"`` (eq. (31) + eqs. (42)-(44)).
+            :mod:`flapjax.actuator._periodic`) or ``"analytic"`` (eq. (31) + eqs. (42)-(44)).
         harmonics: harmonic-balance resolution.
 
     Returns:

@@ -16,11 +16,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .actuator import Actuator, Gear, Motor, Spring, System, WireSpring, lump
-from .aero import Aero
-from .config import ConfigError, Field, deep_merge, default_config_path, load_toml, to_si, validate
-from .simulate import SimOptions
-from .wing import PlanformWing, Wing, stack
+from ._model import Actuator, Gear, Motor, Spring, System, WireSpring, lump
+from ._aero import Aero
+from ..config import ConfigError, Field, deep_merge, default_config_path, load_toml, to_si, validate
+from ._simulate import SimOptions
+from ._wing import PlanformWing, Wing, stack
 
 __all__ = ["SCHEMA", "Problem", "load_problem", "problem_from_dict"]
 
@@ -109,12 +109,12 @@ class Problem:
 
     Attributes:
         names: wing labels, in config order.
-        wings: batched :class:`~flapjax.wing.Wing` (leading axis W).
-        actuator: :class:`~flapjax.actuator.Actuator`.
-        aero: :class:`~flapjax.aero.Aero`.
+        wings: batched :class:`~flapjax.actuator._wing.Wing` (leading axis W).
+        actuator: :class:`~flapjax.actuator._model.Actuator`.
+        aero: :class:`~flapjax.actuator._aero.Aero`.
         amplitude: drive amplitude (V or A).
         frequency_hz, paper_frequency_hz: the fine and paper grids.
-        options: :class:`~flapjax.simulate.SimOptions`.
+        options: :class:`~flapjax.actuator._simulate.SimOptions`.
         resolved: the validated config (SI) for provenance.
         source: the config file.
     """

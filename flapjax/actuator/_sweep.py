@@ -24,11 +24,11 @@ import numpy as np
 from jax.sharding import Mesh, PartitionSpec as P
 from jaxtyping import Array, Float, Int
 
-from . import resonance as rz
-from .actuator import System
-from .sharding import chunk_size_for, gather, shard_batch
-from .simulate import SimOptions, SteadyState, simulate
-from .status import Status
+from . import _theory as rz
+from ._model import System
+from ..sharding import chunk_size_for, gather, shard_batch
+from ._simulate import SimOptions, SteadyState, simulate
+from ..status import Status
 
 __all__ = ["SweepResult", "Characteristics", "sweep", "characteristic_frequencies", "analytic_curves", "batch_simulate"]
 

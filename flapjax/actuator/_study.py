@@ -1,6 +1,6 @@
 """Typed results of a resonant-actuator study, and their JSON/CSV forms.
 
-:func:`run_study` runs a :class:`~flapjax.problem.Problem` end to end (paper and
+:func:`run_study` runs a :class:`~flapjax.actuator._config.Problem` end to end (paper and
 fine sweeps, characteristic frequencies, analytic predictions) and returns a
 :class:`Study`, which knows how to write ``summary.json`` and ``sweep.csv``.
 """
@@ -16,11 +16,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .io import provenance, write_csv, write_json, write_readme
-from .problem import Problem
-from .simulate import SteadyState
-from .status import Status, count_status, status_names
-from .sweep import Characteristics, SweepResult, analytic_curves, batch_simulate, characteristic_frequencies
+from ..io import provenance, write_csv, write_json, write_readme
+from ._config import Problem
+from ._simulate import SteadyState
+from ..status import Status, count_status, status_names
+from ._sweep import Characteristics, SweepResult, analytic_curves, batch_simulate, characteristic_frequencies
 
 __all__ = ["Study", "run_study", "chunk_plan", "SUMMARY_WING_KEYS", "DEFAULT_CHUNK_SIZE"]
 
@@ -55,9 +55,9 @@ class Study:
     """A finished sweep study.
 
     Attributes:
-        problem: the :class:`~flapjax.problem.Problem` it ran.
-        fine, paper: :class:`~flapjax.sweep.SweepResult` on the fine and the paper grids.
-        characteristics: :class:`~flapjax.sweep.Characteristics` (refined on the simulated model).
+        problem: the :class:`~flapjax.actuator._config.Problem` it ran.
+        fine, paper: :class:`~flapjax.actuator._sweep.SweepResult` on the fine and the paper grids.
+        characteristics: :class:`~flapjax.actuator._sweep.Characteristics` (refined on the simulated model).
     """
 
     problem: Problem
@@ -142,7 +142,7 @@ class Study:
         versions, devices, timestamp), ``wings`` (one row per wing), ``status_counts``,
         ``chunks`` (total/computed/reused) and ``results_sha256`` (of ``sweep.csv``).
         """
-        from . import __version__
+        from .. import __version__
 
         prov = provenance(self.problem.resolved, config_file=self.problem.source)
         return {
@@ -222,7 +222,7 @@ def _flat_points(problem: Problem, s):
 
 def chunk_plan(problem: Problem, chunk_size: int = DEFAULT_CHUNK_SIZE) -> tuple[str, int, int]:
     """(key, points, chunk size) of a study's resumable chunks, as :func:`run_study` uses them."""
-    from .config import config_hash
+    from ..config import config_hash
 
     n = len(problem.names) * (len(problem.paper_frequency_hz) + len(problem.frequency_hz))
     return "sweep:" + config_hash(problem.resolved), n, max(1, min(int(chunk_size), n))
@@ -245,7 +245,7 @@ def run_study(
     result does not depend on which chunks were reused.
 
     Arguments:
-        problem: a loaded :class:`~flapjax.problem.Problem`.
+        problem: a loaded :class:`~flapjax.actuator._config.Problem`.
         progress: show a progress bar on a terminal.
         chunk_dir: folder of the resumable chunks (``None``: in memory only).
         chunk_size: points per chunk.
@@ -253,7 +253,7 @@ def run_study(
     Returns:
         A :class:`Study` (``study.chunks`` holds the chunk counts).
     """
-    from .chunks import run_chunked
+    from ..chunks import run_chunked
 
     s = problem.systems()
     W = len(problem.names)
@@ -273,7 +273,7 @@ def run_study(
     full = SweepResult(jnp.asarray(both), sim, A, Av, L, E)
     split = lambda sl: jax.tree.map(lambda a: a[..., sl], full)
     paper, fine = split(slice(0, n_paper)), split(slice(n_paper, None))
-    from .progress import progress as bar
+    from ..progress import progress as bar
 
     with bar(total=1, desc="refine characteristic frequencies", unit="step", disable=not progress) as pb:
         ch = characteristic_frequencies(s, problem.amplitude, fine, problem.options)

@@ -34,7 +34,7 @@ import numpy as np
 import optax
 from jaxtyping import Array, Float, Int
 
-from .status import Status
+from ..status import Status
 
 __all__ = [
     "Linkage",

@@ -1,7 +1,7 @@
 """Steady states of the resonant actuator (Zhang & Deng eqs. (11), (39)).
 
 By default the periodic steady state is solved directly by harmonic balance
-(:mod:`flapjax.periodic`); ``SimOptions(method="transient")`` integrates in time
+(:mod:`flapjax.actuator._periodic`); ``SimOptions(method="transient")`` integrates in time
 with diffrax instead, as described below, and is the reference it is tested against.
 
 The ODE is integrated in the drive phase τ = Ωt, so every drive frequency uses
@@ -25,9 +25,9 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
-from . import resonance as rz
-from .actuator import System
-from .status import Status
+from . import _theory as rz
+from ._model import System
+from ..status import Status
 
 __all__ = ["SimOptions", "SteadyState", "simulate", "trajectory", "vector_field", "linear_damping_39"]
 
@@ -37,7 +37,7 @@ class SimOptions(eqx.Module):
 
     Fields:
         method: ``"harmonic"`` (default: the periodic steady state of eq. (11) solved
-            directly by harmonic balance, :mod:`flapjax.periodic`) or ``"transient"``
+            directly by harmonic balance, :mod:`flapjax.actuator._periodic`) or ``"transient"``
             (integrate ``cycles`` drive cycles with diffrax and read the last one — the
             reference the harmonic balance is tested against). The linear model (39)
             always uses the transient path.
@@ -221,7 +221,7 @@ def simulate(s: System, V, Omega, opts: SimOptions = SimOptions(), B_l=None) -> 
     """
     Omega = jnp.asarray(Omega, dtype=jnp.float64)
     if opts.method == "harmonic" and opts.model == "nonlinear":
-        from .periodic import HarmonicOptions, steady_state_harmonic
+        from ._periodic import HarmonicOptions, steady_state_harmonic
 
         r = steady_state_harmonic(s, V, Omega, HarmonicOptions(harmonics=opts.harmonics, quadrature=opts.quadrature))
         r["settle"] = r.pop("residual")

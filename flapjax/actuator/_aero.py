@@ -11,7 +11,7 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .wing import Wing
+from ._wing import Wing
 
 __all__ = ["Aero", "lift_coefficient", "drag_coefficient", "damping_coefficient", "lift_instantaneous", "lift_mean_sinusoidal"]
 

@@ -1,4 +1,4 @@
-"""Figures of Zhang & Deng (2017) from a :class:`~flapjax.results.Study` (matplotlib, Agg).
+"""Figures of Zhang & Deng (2017) from a :class:`~flapjax.actuator._study.Study` (matplotlib, Agg).
 
 - :func:`fig8` frequency responses (amplitude, velocity amplitude, mean lift) per wing,
   simulated on both grids with the analytic curves of eq. (31) overlaid;

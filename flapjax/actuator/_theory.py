@@ -1,6 +1,6 @@
 """Analytic resonance theory (Zhang & Deng 2017, Sec. III).
 
-All functions take the lumped :class:`~flapjax.actuator.System` of eq. (11) and
+All functions take the lumped :class:`~flapjax.actuator._model.System` of eq. (11) and
 the drive amplitude ``V`` (volts for voltage drive, amperes for current drive),
 work in SI units and rad/s, and are pure, jittable, vmappable and
 differentiable. Printed misprints corrected (see the seeds README): 8/(3π) in
@@ -16,8 +16,8 @@ import jax.numpy as jnp
 import optimistix as optx
 from jaxtyping import Array, Float
 
-from .actuator import System
-from .status import Status
+from ._model import System
+from ..status import Status
 
 __all__ = [
     "natural_frequency",

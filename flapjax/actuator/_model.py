@@ -20,8 +20,8 @@ import equinox as eqx
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from .aero import Aero, damping_coefficient, lift_gain
-from .wing import Wing
+from ._aero import Aero, damping_coefficient, lift_gain
+from ._wing import Wing
 
 __all__ = ["Motor", "Gear", "Spring", "WireSpring", "Actuator", "System", "lump", "spring_stiffness_from_wire"]
 

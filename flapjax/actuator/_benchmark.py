@@ -21,10 +21,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .design import DesignVariables, evaluate
-from .problem import load_problem
-from .simulate import SimOptions
-from .sweep import sweep
+from ..design import DesignVariables, evaluate
+from ._config import load_problem
+from ._simulate import SimOptions
+from ._sweep import sweep
 
 __all__ = ["run_benchmark", "scipy_baseline_point"]
 
@@ -74,8 +74,8 @@ def _perturbed_wings(wings, n, seed=0):
 
 def run_benchmark(*, scipy_points: int = 6, scaling=(10, 100, 1000, 10000), progress: bool = False, log=print) -> dict:
     """Run the benchmark and return the ``--json`` document (see the module docstring)."""
-    from .actuator import lump
-    from .progress import progress as bar
+    from ._model import lump
+    from ..progress import progress as bar
 
     p = load_problem()
     s = p.systems()

@@ -27,9 +27,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import resonance as rz
-from .actuator import System
-from .status import Status
+from . import _theory as rz
+from ._model import System
+from ..linalg import linear_solve
+from ..status import Status
 
 __all__ = ["HarmonicOptions", "solve_harmonics", "reconstruct", "steady_state_harmonic", "current_peak"]
 
@@ -205,51 +206,6 @@ def _residual_and_jacobian(c, args):
     return R * scale, (Jlin + Jnl) * scale
 
 
-def _lu(A):
-    """LU factorisation with partial pivoting in plain jnp ops: (packed L\\U, row permutation)."""
-    n = A.shape[0]
-    rows = jnp.arange(n)
-
-    def eliminate(k, carry):
-        M, perm = carry
-        p = jnp.argmax(jnp.where(rows >= k, jnp.abs(M[:, k]), -1.0))
-        M = M.at[k].set(M[p]).at[p].set(M[k])
-        perm = perm.at[k].set(perm[p]).at[p].set(perm[k])
-        f = jnp.where(rows > k, M[:, k] / M[k, k], 0.0)
-        cols = jnp.arange(n) > k
-        M = M - f[:, None] * jnp.where(cols, M[k], 0.0)[None, :]
-        return M.at[:, k].set(jnp.where(rows > k, f, M[:, k])), perm
-
-    return jax.lax.fori_loop(0, n, eliminate, (A, rows))
-
-
-def _lu_solve(LU, perm, b):
-    """Solve with a :func:`_lu` factorisation; linear in ``b`` (so it transposes for reverse mode)."""
-    n = LU.shape[0]
-    rows = jnp.arange(n)
-    y = jax.lax.fori_loop(0, n, lambda k, y: y - jnp.where(rows > k, LU[:, k], 0.0) * y[k], b[perm])
-
-    def substitute(i, x):
-        k = n - 1 - i
-        return x.at[k].set((y[k] - jnp.dot(jnp.where(rows > k, LU[k], 0.0), x)) / LU[k, k])
-
-    return jax.lax.fori_loop(0, n, substitute, jnp.zeros_like(y))
-
-
-def _gauss_solve(A, b):
-    """Solve A x = b by Gaussian elimination with partial pivoting, in plain jnp ops.
-
-    Used instead of LAPACK when a batch is split over several devices (LAPACK's getrf
-    inside the Newton loop deadlocked XLA:CPU with forced host devices) and inside the
-    design optimiser's nested loops (same deadlock on one device).
-    """
-    return _lu_solve(*_lu(A), b)
-
-
-def _linear_solve(A, b, lapack: bool = True):
-    return jnp.linalg.solve(A, b) if (lapack and jax.device_count() == 1) else _gauss_solve(A, b)
-
-
 def solve_harmonics(s: System, V, Omega, opts: HarmonicOptions = HarmonicOptions()):
     """Harmonic-balance coefficients (a_1, a_3, ..., b_1, b_3, ...) of the steady state.
 
@@ -273,13 +229,13 @@ def solve_harmonics(s: System, V, Omega, opts: HarmonicOptions = HarmonicOptions
     def newton(f_, c_init):
         def step(c, _):
             r, J = _residual_and_jacobian(c, args)
-            return c - _linear_solve(J, r, opts.lapack), None
+            return c - linear_solve(J, r, opts.lapack), None
 
         c, _ = jax.lax.scan(step, c_init, None, length=opts.newton_steps)
         return c
 
     def tangent_solve(g, y):
-        return _linear_solve(jax.jacfwd(g)(y), y, opts.lapack)
+        return linear_solve(jax.jacfwd(g)(y), y, opts.lapack)
 
     c = jax.lax.custom_root(f, c0, newton, tangent_solve)
     cs = jax.lax.stop_gradient(c)

@@ -19,7 +19,7 @@ Pure functions, independent of the CLI:
 * :func:`lqr_objective`: smooth maximum of the closed-loop eigenvalue moduli of
   ``A - B K(q, r)``, with ``q = exp(theta[:n])``, ``r = exp(theta[n:])`` (log
   parameterisation keeps weights positive); gradients flow through
-  ``jnp.linalg.eigvals`` and the implicit-function DARE of :mod:`flapjax.control`.
+  ``jnp.linalg.eigvals`` and the implicit-function DARE of :mod:`flapjax.control._lqr`.
 * :func:`optimise_weights`: optax Adam, multi-start, vmapped over starts, with a
   geometrically annealed smooth-max sharpness (ties between the moduli -- complex
   pairs, clusters that the optimiser pushes together -- get a shared gradient while
@@ -45,8 +45,8 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from .control import dlqr, smooth_spectral_radius, spectral_radius
-from .status import Status
+from ._lqr import dlqr, smooth_spectral_radius, spectral_radius
+from ..status import Status
 
 __all__ = [
     "reduction",
@@ -138,7 +138,7 @@ def weights_from_theta(theta, n: int):
 
 
 def lqr_gain(theta, A, B):
-    """LQR result (:class:`flapjax.control.LQRResult`) for the log weights ``theta``."""
+    """LQR result (:class:`flapjax.control._lqr.LQRResult`) for the log weights ``theta``."""
     Q, R = weights_from_theta(theta, A.shape[0])
     return dlqr(A, B, Q, R)
 
