@@ -1,0 +1,338 @@
+"""One augmented-Lagrangian solver with pluggable inner solvers, a KKT polish and multi-start.
+
+Per start (all starts vmapped in one compiled program):
+
+1. **Augmented Lagrangian** (Powell-Hestenes-Rockafellar; Nocedal & Wright eq. (17.65)):
+   L_ρ(u, λ, ν) = f̃(u) + λᵀh + ρ/2 |h|² + Σᵢ [max(0, νᵢ + ρ gᵢ)² − νᵢ²] / (2ρ),
+   minimised over the box by the inner solver: ``"adam"`` (optax Adam with projection
+   onto the box after every step, fixed trip count) or ``"lbfgs"`` (optax L-BFGS with
+   a backtracking line search on the sine transform u = (1 + sin z)/2, which keeps the
+   box exactly). Then λ ← λ + ρh, ν ← max(0, ν + ρg), and ρ grows while the violation
+   does not fall fast enough.
+2. **KKT polish**: with the active set read off the AL point, Newton on ∇f̃ + Jᵀμ = 0
+   (free variables), c_A = 0, u_B = bound, in active-set rounds; accepted only if it
+   verifies (residual, feasibility, sign of the multipliers).
+"""
+
+from __future__ import annotations
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optax
+
+from ..linalg import gauss_solve
+from ..status import Status
+from ._problem import AbstractProblem
+
+__all__ = ["SolverOptions", "solve_starts", "polish", "lagrangian", "scaled"]
+
+
+class SolverOptions(eqx.Module):
+    """Static options of the solver (one shape for every design problem).
+
+    Fields:
+        starts, seed: multi-start count and seed (see :func:`~flapjax.optimize.start_points`).
+        start_spread: ``None``: starts uniform in the box; a number: Gaussian around the
+            base design with this standard deviation (box coordinates).
+        feasible_starts: keep only sampled starts that satisfy every constraint.
+        inner_solver: ``"adam"`` (projection) or ``"lbfgs"`` (sine transform).
+        outer: multiplier updates (and continuation stages, see ``AbstractProblem.anneal``).
+        inner: inner steps per update (Adam steps, or the L-BFGS iteration cap).
+        lr, lr_final, lr_outer_decay: Adam step, decayed within a round from
+            lr·lr_outer_decayᵏ to lr_final.
+        inner_tol: L-BFGS gradient-norm tolerance.
+        rho, rho_growth, rho_max, rho_shrink: penalty, its growth factor and cap; it grows
+            when the violation did not fall below rho_shrink × the previous one.
+        stop_when_feasible: stop the outer loop once the violation is below feasibility_tol.
+        scale_objective: divide f by |f| at the base design.
+        track_best: return the best feasible iterate by ``Evaluation.report`` if the
+            polish does not verify.
+        polish, polish_steps, polish_rounds: KKT Newton polish.
+        kkt_tol, feasibility_tol: accepted KKT residual and constraint violation.
+    """
+
+    starts: int = eqx.field(static=True, default=8)
+    seed: int = eqx.field(static=True, default=0)
+    start_spread: float | None = eqx.field(static=True, default=None)
+    feasible_starts: bool = eqx.field(static=True, default=False)
+    inner_solver: str = eqx.field(static=True, default="adam")
+    outer: int = eqx.field(static=True, default=12)
+    inner: int = eqx.field(static=True, default=150)
+    lr: float = eqx.field(static=True, default=0.05)
+    lr_final: float = eqx.field(static=True, default=2e-4)
+    lr_outer_decay: float = eqx.field(static=True, default=0.6)
+    inner_tol: float = eqx.field(static=True, default=1e-7)
+    rho: float = eqx.field(static=True, default=10.0)
+    rho_growth: float = eqx.field(static=True, default=5.0)
+    rho_max: float = eqx.field(static=True, default=1e6)
+    rho_shrink: float = eqx.field(static=True, default=0.25)
+    stop_when_feasible: bool = eqx.field(static=True, default=False)
+    scale_objective: bool = eqx.field(static=True, default=True)
+    track_best: bool = eqx.field(static=True, default=False)
+    polish: bool = eqx.field(static=True, default=True)
+    polish_steps: int = eqx.field(static=True, default=10)
+    polish_rounds: int = eqx.field(static=True, default=4)
+    kkt_tol: float = eqx.field(static=True, default=1e-9)
+    feasibility_tol: float = eqx.field(static=True, default=1e-9)
+
+    def __check_init__(self):
+        if self.inner_solver not in ("adam", "lbfgs"):
+            raise ValueError(f"inner_solver must be 'adam' or 'lbfgs', got {self.inner_solver!r}")
+
+
+def scaled(problem: AbstractProblem, u, scale):
+    """(f̃, c, evaluation): the minimised, scaled objective and c = (g, h) at box point u."""
+    ev = problem.evaluate_u(u)
+    sign = -1.0 if problem.maximize else 1.0
+    c = jnp.concatenate([jnp.reshape(ev.inequality, (-1,)), jnp.reshape(ev.equality, (-1,))])
+    return sign * ev.objective / scale, c, ev
+
+
+def _is_eq(problem):
+    return jnp.concatenate([jnp.zeros((problem.m,), bool), jnp.ones((problem.p,), bool)])
+
+
+def violation(problem, c):
+    """Largest violation of c = (g, h): max(g⁺, |h|)."""
+    v = jnp.where(_is_eq(problem), jnp.abs(c), jnp.maximum(c, 0.0))
+    return jnp.max(v, initial=0.0)
+
+
+def lagrangian(problem, u, mult, scale):
+    f, c, _ = scaled(problem, u, scale)
+    return f + jnp.dot(mult, c)
+
+
+def _merit(problem, u, mult, rho, scale):
+    f, c, ev = scaled(problem, u, scale)
+    eq = _is_eq(problem)
+    pen_eq = jnp.sum(jnp.where(eq, mult * c + 0.5 * rho * c**2, 0.0))
+    pen_in = jnp.sum(jnp.where(eq, 0.0, jnp.maximum(0.0, mult + rho * c) ** 2 - mult**2)) / (2 * rho)
+    return f + pen_eq + pen_in, (c, ev)
+
+
+def _to_u(z, opts):
+    return 0.5 * (1.0 + jnp.sin(z)) if opts.inner_solver == "lbfgs" else z
+
+
+def _from_u(u, opts):
+    return jnp.arcsin(jnp.clip(2.0 * u - 1.0, -1.0, 1.0)) if opts.inner_solver == "lbfgs" else u
+
+
+class _Best(eqx.Module):
+    u: jax.Array
+    report: jax.Array
+
+
+def _consider(best, problem, u, c, ev, opts):
+    ok = (violation(problem, c) <= opts.feasibility_tol) & (ev.status == Status.OK) & jnp.isfinite(ev.report)
+    take = ok & (ev.report * (-1.0 if problem.maximize else 1.0) < best.report)
+    return _Best(jnp.where(take, u, best.u), jnp.where(take, ev.report * (-1.0 if problem.maximize else 1.0), best.report))
+
+
+def _adam_round(problem, u, mult, rho, scale, k, best, opts):
+    lr0 = jnp.maximum(opts.lr * opts.lr_outer_decay**k, 10 * opts.lr_final) if opts.lr_outer_decay != 1.0 else opts.lr
+    decay = (opts.lr_final / lr0) ** (1.0 / opts.inner) if opts.lr_final != opts.lr else 1.0
+    tx = optax.adam(lambda i: lr0 * decay ** jnp.asarray(i, jnp.float64), b2=0.99)
+    vg = jax.value_and_grad(_merit, argnums=1, has_aux=True)
+
+    def step(carry, _):
+        u, state, best, evals = carry
+        (_, (c, ev)), gr = vg(problem, u, mult, rho, scale)
+        if opts.track_best:
+            best = _consider(best, problem, u, c, ev, opts)
+        gr = jnp.where(jnp.isfinite(gr), gr, 0.0)  # a failed model evaluation gives no direction
+        upd, state = tx.update(gr, state, u)
+        return (jnp.clip(optax.apply_updates(u, upd), 0.0, 1.0), state, best, evals + 1), None
+
+    (u, _, best, evals), _ = jax.lax.scan(step, (u, tx.init(u), best, jnp.asarray(0)), None, length=opts.inner)
+    return u, best, evals
+
+
+def _lbfgs_round(problem, u, mult, rho, scale, best, opts):
+    fun = lambda z: _merit(problem, _to_u(z, opts), mult, rho, scale)[0]  # noqa: E731
+    opt = optax.lbfgs(linesearch=optax.scale_by_backtracking_linesearch(max_backtracking_steps=20, store_grad=True))
+    z = _from_u(u, opts)
+    v0, g0 = jax.value_and_grad(fun)(z)
+
+    def cond(c):
+        z, v, g, state, k, evals, gnorm, df = c
+        return (k < opts.inner) & (gnorm > opts.inner_tol) & (df > 1e-13)
+
+    def body(c):
+        z, v, g, state, k, evals, gnorm, df = c
+        upd, state = opt.update(g, state, z, value=v, grad=g, value_fn=fun)
+        z2 = optax.apply_updates(z, upd)
+        ev = evals + jnp.asarray(optax.tree_utils.tree_get(state, "num_linesearch_steps"), jnp.int32)
+        g2 = optax.tree_utils.tree_get(state, "grad")
+        v2 = optax.tree_utils.tree_get(state, "value")
+        return z2, v2, g2, state, k + 1, ev, jnp.linalg.norm(g2), jnp.abs(v - v2) / (1.0 + jnp.abs(v))
+
+    c0 = (z, v0, g0, opt.init(z), jnp.asarray(0), jnp.asarray(1, jnp.int32), jnp.linalg.norm(g0), jnp.asarray(jnp.inf))
+    z, *_, evals, _, _ = jax.lax.while_loop(cond, body, c0)
+    u = _to_u(z, opts)
+    if opts.track_best:
+        _, (c, ev) = _merit(problem, u, mult, rho, scale)
+        best = _consider(best, problem, u, c, ev, opts)
+    return u, best, evals
+
+
+def augmented_lagrangian(problem: AbstractProblem, u0, scale, opts: SolverOptions):
+    """The AL solve from one start: returns (u, multipliers, ρ, best iterate, evaluations)."""
+    nc = problem.m + problem.p
+
+    def outer(carry):
+        u, mult, rho, viol, k, best, evals = carry
+        stage = problem.anneal(k / max(opts.outer - 1, 1))
+        if opts.inner_solver == "adam":
+            u, best, e = _adam_round(stage, u, mult, rho, scale, k, best, opts)
+        else:
+            u, best, e = _lbfgs_round(stage, u, mult, rho, scale, best, opts)
+        _, c, _ = scaled(stage, u, scale)
+        c = jnp.where(jnp.isfinite(c), c, 1.0)
+        eq = _is_eq(problem)
+        mult = jnp.where(eq, mult + rho * c, jnp.maximum(0.0, mult + rho * c))
+        v = violation(problem, c)
+        grow = (v > opts.rho_shrink * viol) & (v > opts.feasibility_tol)
+        rho = jnp.where(grow, jnp.minimum(rho * opts.rho_growth, opts.rho_max), rho)
+        return u, mult, rho, v, k + 1, best, evals + e
+
+    def cond(carry):
+        more = carry[4] < opts.outer
+        return more & (carry[3] > opts.feasibility_tol) if opts.stop_when_feasible else more
+
+    best0 = _Best(u0, jnp.asarray(jnp.inf))
+    init = (u0, jnp.zeros((nc,)), jnp.asarray(opts.rho), jnp.asarray(jnp.inf), jnp.asarray(0), best0, jnp.asarray(0, jnp.int32))
+    with jax.numpy_dtype_promotion("standard"):  # optax mixes int32 counts and floats
+        u, mult, rho, _, _, best, evals = jax.lax.while_loop(cond, outer, init)
+    return u, mult, rho, best, evals
+
+
+# ---------------------------------------------------------------------------- KKT polish
+
+
+def _kkt_residual(z, problem, scale, at_lo, at_hi, active):
+    n = problem.n
+    u, mult = z[:n], z[n:]
+    gl = jax.grad(lagrangian, argnums=1)(problem, u, mult, scale)
+    _, c, _ = scaled(problem, u, scale)
+    r_u = jnp.where(at_lo | at_hi, jnp.where(at_lo, u, u - 1.0), gl)
+    r_c = jnp.where(active, c, mult)
+    return jnp.concatenate([r_u, r_c])
+
+
+def _active_set(problem, u, mult, scale):
+    """Generous first guess of the active set at the AL point (pruned by the rounds)."""
+    gl = jax.grad(lagrangian, argnums=1)(problem, u, mult, scale)
+    _, c, _ = scaled(problem, u, scale)
+    at_lo = (u <= 1e-4) & (gl > 0)
+    at_hi = (u >= 1 - 1e-4) & (gl < 0)
+    active = _is_eq(problem) | (mult > 0) | (c > -5e-2)
+    return at_lo, at_hi, active
+
+
+def polish(problem: AbstractProblem, u, mult, scale, sets, steps: int):
+    """Newton on the KKT equations with a fixed active set ``sets = (at_lo, at_hi, active)``.
+
+    A regularised Gauss-Newton step (JᵀJ + μI) dz = Jᵀr: the Newton step for a regular
+    KKT matrix, a least-squares step along a flat direction. Plain-jnp elimination
+    (:func:`flapjax.linalg.gauss_solve`), no LAPACK inside the vmapped loops.
+
+    Returns:
+        ``(u, multipliers, residual)`` (residual = max |KKT residual|).
+    """
+    at_lo, at_hi, active = sets
+    n = problem.n
+    F = lambda z: _kkt_residual(z, problem, scale, at_lo, at_hi, active)  # noqa: E731
+
+    def step(z, _):
+        r, J = F(z), jax.jacfwd(F)(z)
+        JtJ = J.T @ J
+        mu = 1e-13 * jnp.trace(JtJ) / JtJ.shape[0]
+        z_new = z - gauss_solve(JtJ + mu * jnp.eye(JtJ.shape[0]), J.T @ r)
+        return jnp.where(jnp.all(jnp.isfinite(z_new)), z_new, z), None
+
+    z0 = jnp.concatenate([u, jnp.where(active, mult, 0.0)])
+    z, _ = jax.lax.scan(step, z0, None, length=steps)
+    return z[:n], z[n:], jnp.max(jnp.abs(F(z)), initial=0.0)
+
+
+def _verify(problem, u, mult, scale, sets, res, opts):
+    at_lo, at_hi, _ = sets
+    gl = jax.grad(lagrangian, argnums=1)(problem, u, mult, scale)
+    _, c, ev = scaled(problem, u, scale)
+    ok = (res <= opts.kkt_tol) & jnp.all((u >= -1e-12) & (u <= 1 + 1e-12))
+    ok &= violation(problem, c) <= opts.feasibility_tol
+    ok &= jnp.all(jnp.where(_is_eq(problem), True, mult >= -1e-12))
+    ok &= jnp.all(jnp.where(at_lo, gl >= -1e-9, True)) & jnp.all(jnp.where(at_hi, gl <= 1e-9, True))
+    return ok & (ev.status == Status.OK)
+
+
+def refine(problem, u_al, mult_al, scale, opts: SolverOptions):
+    """Active-set rounds of the KKT polish from the AL point.
+
+    A round that does not verify releases inequality constraints with a negative
+    multiplier and bounds with a multiplier of the wrong sign, and adds those that the
+    segment AL point -> Newton point violates first (a primal active-set step).
+    """
+    sets0 = _active_set(problem, u_al, mult_al, scale)
+    eq = _is_eq(problem)
+
+    def rnd(carry, _):
+        sets, best, done = carry
+        u_p, m_p, res = polish(problem, u_al, mult_al, scale, sets, opts.polish_steps)
+        ok = _verify(problem, u_p, m_p, scale, sets, res, opts) & jnp.all(jnp.isfinite(u_p))
+        at_lo, at_hi, active = sets
+        gl = jax.grad(lagrangian, argnums=1)(problem, u_p, m_p, scale)
+        ts = jnp.linspace(0.0, 1.0, 17)[1:]
+        U = u_al[None] + ts[:, None] * (u_p - u_al)[None]
+        C = jax.vmap(lambda uu: scaled(problem, uu, scale)[1])(U)
+        bad = jnp.any(jnp.where(eq, False, C > opts.feasibility_tol), axis=1) | jnp.any((U < 0) | (U > 1), axis=1)
+        bad |= ~jnp.all(jnp.isfinite(C), axis=1)
+        ub, cb = U[jnp.argmax(bad)], C[jnp.argmax(bad)]
+        new = ((at_lo & (gl >= 0)) | (ub < 0), (at_hi & (gl <= 0)) | (ub > 1),
+               eq | (active & (m_p >= 0)) | (cb > opts.feasibility_tol))
+        take = ok & ~done
+        best = jax.tree.map(lambda b, c: jnp.where(take, c, b), best, (u_p, m_p, res, *sets))
+        sets = jax.tree.map(lambda a, b: jnp.where(done | ok, a, b), sets, new)
+        return (sets, best, done | ok), None
+
+    best0 = (u_al, mult_al, jnp.asarray(jnp.inf), *sets0)
+    (_, best, done), _ = jax.lax.scan(rnd, (sets0, best0, jnp.asarray(False)), None, length=opts.polish_rounds)
+    u, mult, res, at_lo, at_hi, active = best
+    return u, mult, res, (at_lo, at_hi, active), done
+
+
+def one_start(problem: AbstractProblem, u0, scale, opts: SolverOptions) -> dict:
+    """AL + polish from one start; a dict of arrays (vmappable)."""
+    u_al, m_al, _, best, evals = augmented_lagrangian(problem, u0, scale, opts)
+    n, nc = problem.n, problem.m + problem.p
+    if opts.polish:
+        u_p, m_p, res, sets, ok = refine(problem, u_al, m_al, scale, opts)
+    else:
+        u_p, m_p, res, ok = u_al, m_al, jnp.asarray(jnp.inf), jnp.asarray(False)
+        sets = (jnp.zeros((n,), bool), jnp.zeros((n,), bool), jnp.zeros((nc,), bool))
+    eq = _is_eq(problem)
+    u = jnp.where(ok, jnp.clip(u_p, 0.0, 1.0), u_al)
+    mult = jnp.where(ok, jnp.where(eq, m_p, jnp.maximum(m_p, 0.0)), m_al)
+    if opts.track_best:
+        use_best = ~ok & jnp.isfinite(best.report)
+        u = jnp.where(use_best, best.u, u)
+    f, c, ev = scaled(problem, u, scale)
+    feasible = violation(problem, c) <= opts.feasibility_tol
+    if opts.polish:
+        status = jnp.where(ev.status != Status.OK, ev.status,
+                           jnp.where(ok, Status.OK, jnp.where(feasible, Status.NOT_CONVERGED, Status.INFEASIBLE)))
+    else:  # no KKT claim: a feasible, finite point is ok
+        status = jnp.where(ev.status != Status.OK, ev.status,
+                           jnp.where(feasible & jnp.isfinite(f), Status.OK, Status.INFEASIBLE))
+    polish_evals = opts.polish_rounds * (opts.polish_steps * (n + nc + 1) + 2) if opts.polish else 0
+    return dict(u=u, mult=mult, f=f, c=c, report=ev.report, status=status.astype(jnp.int32), kkt_residual=res,
+                polished=ok, at_lo=sets[0], at_hi=sets[1], active=sets[2], evaluations=evals + polish_evals)
+
+
+@eqx.filter_jit
+def solve_starts(problem: AbstractProblem, u0s, scale, opts: SolverOptions) -> dict:
+    """All starts of one problem in one compiled, vmapped program."""
+    return jax.vmap(lambda u0: one_start(problem, u0, scale, opts))(u0s)

@@ -1,0 +1,106 @@
+"""The optimisation core against scipy SLSQP, central differences and its own contracts."""
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+import scipy.optimize
+
+import flapjax  # noqa: F401  (float64)
+from flapjax.optimize import (AbstractProblem, Evaluation, SolverOptions, check_sensitivities, grid_check, local_check,
+                              nelder_mead, solve)
+from flapjax.status import Status
+
+
+class Quadratic(AbstractProblem):
+    """min (x0 - a)^2 + 2 (x1 - b)^2 + x0 x1  s.t.  x0 + x1 <= c,  x0 x1^2 = e (optional)."""
+
+    lower: jax.Array
+    upper: jax.Array
+    a: jax.Array
+    b: jax.Array
+    c: jax.Array
+    e: jax.Array
+    equality: bool = eqx.field(static=True, default=False)
+    variables: tuple = eqx.field(static=True, default=("x0", "x1"))
+    log_scale: tuple = eqx.field(static=True, default=(False, True))
+    maximize: bool = eqx.field(static=True, default=False)
+    inequality_names: tuple = eqx.field(static=True, default=("sum",))
+
+    @property
+    def equality_names(self):
+        return ("product",) if self.equality else ()
+
+    def evaluate(self, x):
+        f = (x[0] - self.a) ** 2 + 2 * (x[1] - self.b) ** 2 + x[0] * x[1]
+        g = jnp.stack([(x[0] + x[1]) / self.c - 1.0])
+        h = jnp.stack([x[0] * x[1] ** 2 / self.e - 1.0]) if self.equality else jnp.zeros((0,))
+        return Evaluation(f, g, h, jnp.asarray(Status.OK), f)
+
+
+def _problem(equality=False):
+    f = lambda v: jnp.asarray(v, jnp.float64)  # noqa: E731
+    return Quadratic(f([0.0, 0.1]), f([3.0, 3.0]), f(2.0), f(2.0), f(2.5), f(0.8), equality=equality)
+
+
+def _scipy(p):
+    lo, hi = np.asarray(p.lower), np.asarray(p.upper)
+    fun = lambda x: float(p.evaluate(jnp.asarray(x)).objective)  # noqa: E731
+    cons = [{"type": "ineq", "fun": lambda x: -np.asarray(p.evaluate(jnp.asarray(x)).inequality)}]
+    if p.equality:
+        cons.append({"type": "eq", "fun": lambda x: np.asarray(p.evaluate(jnp.asarray(x)).equality)})
+    best = None
+    for x0 in ([1.0, 1.0], [0.5, 2.0], [2.0, 0.5]):
+        r = scipy.optimize.minimize(fun, x0, method="SLSQP", bounds=list(zip(lo, hi)), constraints=cons,
+                                    options=dict(ftol=1e-14, maxiter=500))
+        if r.success and (best is None or r.fun < best.fun):
+            best = r
+    return best
+
+
+# Adam on a curved equality manifold needs a stiff penalty and converges slowly: the
+# equality-constrained problems (the linkage) use L-BFGS.
+@pytest.mark.parametrize("inner,equality", [("adam", False), ("lbfgs", False), ("lbfgs", True)])
+def test_matches_slsqp_and_verifies(inner, equality):
+    p = _problem(equality)
+    opts = SolverOptions(starts=4, inner_solver=inner, outer=10, inner=150 if inner == "adam" else 60)
+    r = solve(p, opts)
+    ref = _scipy(p)
+    assert r.status == "ok" and r.verified
+    np.testing.assert_allclose(r.x, ref.x, rtol=1e-6, atol=1e-8)
+    assert r.objective <= ref.fun + 1e-9
+    for name, c in r.constraints.items():
+        assert c["satisfied"], name
+
+
+def test_sensitivities_match_central_differences():
+    p = _problem(True)
+    r = solve(p, SolverOptions(starts=4, inner_solver="lbfgs", outer=10, inner=60))
+    chk = check_sensitivities(p, r)
+    assert chk["checked"] >= 8  # a, b, c, e and the four bounds
+    assert chk["max_rel_error"] < 1e-5, chk
+    # an independent reference: the re-solved SLSQP optimum for a change of the equality limit e
+    h = 1e-4
+    fp = _scipy(eqx.tree_at(lambda q: q.e, p, p.e + h)).fun
+    fm = _scipy(eqx.tree_at(lambda q: q.e, p, p.e - h)).fun
+    np.testing.assert_allclose(r.sensitivities["e"], (fp - fm) / (2 * h), rtol=1e-4)
+
+
+def test_grid_local_and_nelder_mead_agree():
+    p = _problem(False)
+    r = solve(p, SolverOptions(starts=4))
+    g = grid_check(p, r, 120)
+    assert g["gradient_optimum_is_best"] and g["relative_margin"] <= 1e-3
+    loc = local_check(p, r)
+    assert loc["feasible"] > 0 and loc["better"] == 0
+    nm = nelder_mead(p, np.asarray([[0.3, 0.3], [0.6, 0.6]]), max_evaluations=2000)
+    assert nm["violation"] <= 1e-6
+    assert r.objective <= nm["objective"] + 1e-9
+
+
+def test_infeasible_problem_reports_status():
+    p = eqx.tree_at(lambda q: q.c, _problem(False), jnp.asarray(0.05))  # x0 + x1 <= 0.05 but x1 >= 0.1
+    r = solve(p, SolverOptions(starts=2, outer=4, inner=50))
+    assert r.status == "infeasible"
+    assert not r.constraints["sum"]["satisfied"]
