@@ -34,6 +34,13 @@ __all__ = [
     "validate",
     "config_hash",
     "to_si",
+    "Kind",
+    "Config",
+    "kinds",
+    "get_kind",
+    "load",
+    "resolve",
+    "detect_kind",
 ]
 
 
@@ -257,8 +264,10 @@ def validate(raw: dict, schema: dict, *, file=None, prefix: str = "") -> dict:
                 out[k] = spec.parse(raw[k], file=file, key=key)
             elif spec.required:
                 raise ConfigError(file, key, "missing required key")
-            else:
-                out[k] = spec.default
+            elif spec.default is None:
+                out[k] = None
+            else:  # a default is read exactly like a given value: in the key's unit, converted to SI
+                out[k] = spec.parse(copy.deepcopy(spec.default), file=file, key=key)
         elif isinstance(spec, list):
             (sub,) = spec
             if k not in raw:
@@ -292,3 +301,148 @@ def schema_reference(schema: dict, prefix: str = "") -> list[tuple[str, str, str
         else:
             rows.extend(schema_reference(spec, key + "."))
     return rows
+
+
+# --------------------------------------------------------------------------- the one loader
+
+
+@dataclasses.dataclass(frozen=True)
+class Kind:
+    """One kind of config (one per study): its schema, shipped defaults and checks.
+
+    Arguments:
+        name: the kind (``"sweep"``, ``"linkage"``, ...), also the CLI command that runs it.
+        schema: the nested :class:`Field` schema (or a callable returning it).
+        defaults: stems of the shipped TOMLs merged under a user file, in order.
+        tables: top-level tables that identify a file of this kind (``config show``, routing).
+        check: ``check(values, file)`` for combination rules; raises :class:`ConfigError`.
+        prepare: ``prepare(defaults, user, file) -> raw``: the merge of the shipped and the
+            user tables, where it is not a plain deep merge (e.g. ``meta.inherit = false``).
+        design: the kind is a design problem that ``flapjax design`` runs.
+    """
+
+    name: str
+    schema: Any
+    defaults: tuple[str, ...] = ()
+    tables: tuple[str, ...] = ()
+    check: Callable | None = None
+    prepare: Callable | None = None
+    design: bool = False
+
+    def get_schema(self) -> dict:
+        return self.schema() if callable(self.schema) else self.schema
+
+
+@dataclasses.dataclass
+class Config:
+    """A resolved config: every key present, in SI (defaults converted like given values).
+
+    Attributes:
+        kind: its :class:`Kind` name. values: the nested dict. file: the file it came from
+        (for messages and provenance; the shipped default when none was given).
+    """
+
+    kind: str
+    values: dict
+    file: str
+
+    def __getitem__(self, key):
+        return self.values[key]
+
+    def __contains__(self, key):
+        return key in self.values
+
+
+# kind -> "module:attribute" of its Kind; imported on first use
+_REGISTRY = {
+    "sweep": "flapjax.actuator._config:KIND",
+    "linkage": "flapjax.linkage._config:KIND",
+    "hover": "flapjax.hover._config:KIND",
+    "control": "flapjax.control._config:KIND",
+    "design": "flapjax.design._config:KIND",
+}
+
+
+def get_kind(name: str) -> Kind:
+    """The registered :class:`Kind` of this name."""
+    import importlib
+
+    if name not in _REGISTRY:
+        raise ConfigError(None, "--command", f"no config kind {name!r}; one of {sorted(_REGISTRY)}")
+    mod, attr = _REGISTRY[name].split(":")
+    return getattr(importlib.import_module(mod), attr)
+
+
+def kinds() -> dict[str, Kind]:
+    """Every registered config kind, by name."""
+    return {name: get_kind(name) for name in _REGISTRY}
+
+
+def load(kind: str, path: str | os.PathLike | None = None, overrides: dict | None = None) -> Config:
+    """The one config loader: shipped defaults, merge, validate, convert to SI, check.
+
+    Arguments:
+        kind: the config kind (see :func:`kinds`).
+        path: a user TOML merged over the kind's shipped defaults (``None``: defaults only).
+        overrides: a table merged last (e.g. from Python).
+
+    Returns:
+        A :class:`Config`.
+    """
+    k = get_kind(kind)
+    raw: dict = {}
+    file = None
+    for stem in k.defaults:
+        raw = deep_merge(raw, load_toml(default_config_path(stem)))
+        file = default_config_path(stem)
+    user = load_toml(path) if path is not None else {}
+    if path is not None:
+        file = path
+    if k.prepare is not None:
+        raw = k.prepare(raw, user, file)
+    else:
+        raw = deep_merge(raw, user)
+    if overrides:
+        raw = deep_merge(raw, overrides)
+    values = validate(raw, k.get_schema(), file=file)
+    if k.check is not None:
+        k.check(values, file)
+    return Config(kind, values, str(file) if file is not None else "<defaults>")
+
+
+def resolve(kind: str, config) -> Config:
+    """A :class:`Config` from a Config, a path, a raw dict or ``None`` (the shipped defaults)."""
+    if isinstance(config, Config):
+        if config.kind != kind:
+            raise ConfigError(config.file, None, f"is a {config.kind!r} config, not {kind!r}")
+        return config
+    if isinstance(config, dict):
+        return load(kind, None, overrides=config)
+    return load(kind, config)
+
+
+def detect_kind(raw: dict, file, among: tuple[str, ...] | None = None) -> str:
+    """The kind a raw config is for, from its top-level tables.
+
+    A table that only one kind names decides; otherwise the most specific kind (fewest
+    tables) whose tables cover the file's; anything else is a :class:`ConfigError`.
+    """
+    table = {n: k.tables for n, k in kinds().items() if among is None or n in among}
+    names = "|".join(table)
+    keys = set(raw)
+    if not keys:
+        raise ConfigError(file, None, f"empty config: cannot tell which command it is for; pass --command {names}")
+    owners: dict[str, list[str]] = {}
+    for name, tabs in table.items():
+        for t in tabs:
+            owners.setdefault(t, []).append(name)
+    unique = sorted({owners[k][0] for k in keys if len(owners.get(k, ())) == 1})
+    if len(unique) == 1:
+        return unique[0]
+    if len(unique) > 1:
+        raise ConfigError(file, None, f"mixes tables of the {' and '.join(unique)} configs; pass --command {names}")
+    covering = sorted((len(tabs), name) for name, tabs in table.items() if keys <= set(tabs))
+    if covering and (len(covering) == 1 or covering[0][0] < covering[1][0]):
+        return covering[0][1]
+    raise ConfigError(file, None, f"cannot tell which command this config is for (top-level tables "
+                      f"{sorted(keys)}); pass --command {names}")

@@ -1,0 +1,54 @@
+"""The one generic path of every study command: config -> out folder -> run -> save -> exit code."""
+
+from __future__ import annotations
+
+import sys
+
+
+def add_study_arguments(p, kind: str, default: str) -> None:
+    """The arguments every study command takes."""
+    p.add_argument("config", nargs="?", default=None, metavar="CONFIG",
+                   help=f"TOML merged over the shipped {default} (default: that file alone)")
+    p.add_argument("--out", default=None, metavar="DIR", help="output folder (default: a fresh results/<command>-<time>)")
+    p.add_argument("--overwrite", action="store_true", help="replace a finished run in --out")
+    p.add_argument("--allow-failures", action="store_true", help="exit 0 even if the study's status is not ok")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+
+
+def run_study(args, command: str, kind: str | None, run, **kwargs) -> int:
+    """Resolve the config and check ``--out`` (both before any compilation), run, save, report.
+
+    Arguments:
+        args: the parsed arguments (``config``, ``out``, ``overwrite``, ``allow_failures``, ``no_plots``).
+        command: the command name (output folder prefix). kind: the config kind (``None``:
+            detected from the file's tables among the design kinds).
+        run: ``run(config, **kwargs) -> Study``; it may take ``out`` for resumable chunks.
+
+    Returns:
+        The exit code: 0, or 1 when the study's status is not ok (unless --allow-failures).
+    """
+    from .. import config as C
+    from ..io import prepare_out
+    from ..progress import info
+
+    if kind is None:
+        kind = C.detect_kind(C.load_toml(args.config), args.config, among=design_kinds()) if args.config else "design"
+    cfg = C.load(kind, args.config)
+    out = prepare_out(args.out, command, args.overwrite)
+    if getattr(run, "takes_out", False):
+        kwargs["out"] = out
+    study = run(cfg, **kwargs)
+    study.save(out, plots=not args.no_plots)
+    print(f"{study.headline}  -> {out}" if study.headline else f"{command}: {study.status} -> {out}")
+    sys.stdout.flush()
+    if not study.ok and not args.allow_failures:
+        print(f"error: {command} status {study.status}; use --allow-failures to exit 0", file=sys.stderr)
+        return 1
+    info(f"wrote {out}")
+    return 0
+
+
+def design_kinds() -> tuple[str, ...]:
+    from ..config import kinds
+
+    return tuple(n for n, k in kinds().items() if k.design)
