@@ -1,11 +1,40 @@
 """flapjax: differentiable design of flapping-wing micro air vehicles, in JAX.
 
-Float64 is switched on at import. Parameters are `equinox.Module` pytrees in SI
-units; any of them can be batched with `jax.vmap` and differentiated.
+Subsystems (each: parameters and model -> solvers -> a study with ``run(config)``):
+
+- :mod:`flapjax.actuator`: the resonant actuator of Zhang & Deng (2017) and its frequency sweeps;
+- :mod:`flapjax.linkage`: the four-bar flapping linkage of Vejdani et al. (2022), Sec. 2;
+- :mod:`flapjax.hover`: the 8-DoF hover model, limit cycles and Floquet multipliers (Secs. 3-5.1);
+- :mod:`flapjax.control`: per-wingbeat discrete LQR with optimised weights (Sec. 5.2);
+- :mod:`flapjax.design`: co-design of spring, gear, wing and drive.
+
+Shared machinery: :mod:`flapjax.config` (the one loader, units), :mod:`flapjax.optimize`
+(the constrained-optimisation core), :mod:`flapjax.study`, :mod:`flapjax.status`,
+:mod:`flapjax.sharding`, :mod:`flapjax.chunks`, :mod:`flapjax.io`.
+
+flapjax computes in float64: importing it sets ``jax_enable_x64`` (JAX's switch is
+process-wide; every solver here relies on double precision). Subsystems are imported
+on first attribute access, so ``import flapjax`` stays light.
 """
+
+import importlib as _importlib
 
 import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
 __version__ = "0.1.0"
+
+_SUBMODULES = ("actuator", "linkage", "hover", "control", "design", "optimize", "config", "study", "status",
+               "sharding", "chunks", "io", "linalg")
+__all__ = list(_SUBMODULES) + ["__version__"]
+
+
+def __getattr__(name):
+    if name in _SUBMODULES:
+        return _importlib.import_module(f"{__name__}.{name}")
+    raise AttributeError(f"module 'flapjax' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_SUBMODULES))

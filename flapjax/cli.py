@@ -1,9 +1,9 @@
 """The ``flapjax`` command line: a thin layer over the library.
 
 Each subcommand lives in ``flapjax/commands/<name>.py`` and defines ``HELP``,
-``EXAMPLE``, ``add_arguments(parser)`` and ``run(args) -> int``, and may define
-``CONFIG_TABLES`` and ``resolve_config(path) -> dict`` for ``flapjax config show``.
-User errors (:class:`flapjax.config.ConfigError`) print one line and exit with
+``EXAMPLE``, ``add_arguments(parser)`` and ``run(args) -> int``; the study commands
+go through :func:`flapjax.commands._runner.run_study` (config -> ``--out`` check ->
+``run(config)`` -> ``Study.save``). User errors (:class:`flapjax.config.ConfigError`) print one line and exit with
 code 2. Every subcommand takes ``--quiet`` and ``--verbose``. Ctrl-C and SIGTERM
 stop a run cleanly with exit code 130 (chunked runs keep their finished chunks).
 """

@@ -378,13 +378,15 @@ def kinds() -> dict[str, Kind]:
     return {name: get_kind(name) for name in _REGISTRY}
 
 
-def load(kind: str, path: str | os.PathLike | None = None, overrides: dict | None = None) -> Config:
+def load(kind: str, path: str | os.PathLike | None = None, overrides: dict | None = None, *,
+         table: dict | None = None) -> Config:
     """The one config loader: shipped defaults, merge, validate, convert to SI, check.
 
     Arguments:
         kind: the config kind (see :func:`kinds`).
         path: a user TOML merged over the kind's shipped defaults (``None``: defaults only).
         overrides: a table merged last (e.g. from Python).
+        table: a user table given in Python instead of ``path`` (read exactly like a file).
 
     Returns:
         A :class:`Config`.
@@ -395,9 +397,11 @@ def load(kind: str, path: str | os.PathLike | None = None, overrides: dict | Non
     for stem in k.defaults:
         raw = deep_merge(raw, load_toml(default_config_path(stem)))
         file = default_config_path(stem)
-    user = load_toml(path) if path is not None else {}
+    user = load_toml(path) if path is not None else copy.deepcopy(table or {})
     if path is not None:
         file = path
+    elif table is not None:
+        file = "<dict>"
     if k.prepare is not None:
         raw = k.prepare(raw, user, file)
     else:
@@ -417,15 +421,27 @@ def resolve(kind: str, config) -> Config:
             raise ConfigError(config.file, None, f"is a {config.kind!r} config, not {kind!r}")
         return config
     if isinstance(config, dict):
-        return load(kind, None, overrides=config)
+        return load(kind, table=config)
     return load(kind, config)
+
+
+def _fits(raw: dict, schema: dict) -> bool:
+    """Every key of ``raw`` (tables two levels deep) is in ``schema``."""
+    for k, v in raw.items():
+        if k not in schema:
+            return False
+        sub = schema[k]
+        if isinstance(v, dict) and isinstance(sub, dict) and not all(kk in sub for kk in v):
+            return False
+    return True
 
 
 def detect_kind(raw: dict, file, among: tuple[str, ...] | None = None) -> str:
     """The kind a raw config is for, from its top-level tables.
 
-    A table that only one kind names decides; otherwise the most specific kind (fewest
-    tables) whose tables cover the file's; anything else is a :class:`ConfigError`.
+    A table that only one kind names decides; otherwise, among the kinds whose tables cover
+    the file's, those whose schema knows every key in them, and of these the most specific
+    (fewest tables); anything else is a :class:`ConfigError`.
     """
     table = {n: k.tables for n, k in kinds().items() if among is None or n in among}
     names = "|".join(table)
@@ -442,6 +458,9 @@ def detect_kind(raw: dict, file, among: tuple[str, ...] | None = None) -> str:
     if len(unique) > 1:
         raise ConfigError(file, None, f"mixes tables of the {' and '.join(unique)} configs; pass --command {names}")
     covering = sorted((len(tabs), name) for name, tabs in table.items() if keys <= set(tabs))
+    if len(covering) > 1:  # several kinds name these tables: keep those whose schema knows every key in them
+        fits = [(n, name) for n, name in covering if _fits(raw, get_kind(name).get_schema())]
+        covering = fits or covering
     if covering and (len(covering) == 1 or covering[0][0] < covering[1][0]):
         return covering[0][1]
     raise ConfigError(file, None, f"cannot tell which command this config is for (top-level tables "

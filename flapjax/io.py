@@ -193,7 +193,8 @@ def prepare_out(out, command: str, overwrite: bool = False) -> Path:
     """The output folder of a run: a fresh ``results/<command>-*`` when ``out`` is ``None``.
 
     An ``out`` holding a finished run (``summary.json``) is refused unless ``overwrite``,
-    which also drops its saved chunks; an ``out`` with chunks but no summary resumes.
+    which removes the whole previous run (a folder with a summary, chunks or README.txt);
+    an ``out`` with chunks but no summary resumes.
     """
     import shutil
 
@@ -206,9 +207,8 @@ def prepare_out(out, command: str, overwrite: bool = False) -> Path:
         raise ConfigError(out, "--out", "exists and is not a folder")
     if (out / "summary.json").exists() and not overwrite:
         raise ConfigError(out, "--out", "already holds a finished run (summary.json); pass --overwrite or choose another folder")
-    if overwrite:
-        (out / "summary.json").unlink(missing_ok=True)
-        shutil.rmtree(out / "chunks", ignore_errors=True)
+    if overwrite and any((out / marker).exists() for marker in ("summary.json", "chunks", "README.txt")):
+        shutil.rmtree(out)  # a run folder: replace the whole run (no stale figures or tables)
     out.mkdir(parents=True, exist_ok=True)
     return out
 

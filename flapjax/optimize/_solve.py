@@ -171,6 +171,24 @@ def _constraints(problem, u, x, c, sets, opts):
     return out
 
 
+_COMPILED: dict = {}
+
+
+def _compiled(fn, args):
+    """``(compiled fn, compile seconds)``: compiled once per program (static structure and
+    shapes), so that the run time and the compile time are reported apart and a second
+    solve of a same-shaped problem compiles nothing."""
+    leaves, treedef = jax.tree_util.tree_flatten(args)
+    key = (fn, treedef, tuple((a.shape, str(a.dtype)) if eqx.is_array(a) else ("static", a) for a in leaves))
+    if key not in _COMPILED:
+        t0 = time.perf_counter()
+        if len(_COMPILED) >= 64:
+            _COMPILED.pop(next(iter(_COMPILED)))
+        _COMPILED[key] = fn.lower(*args).compile()
+        return _COMPILED[key], time.perf_counter() - t0
+    return _COMPILED[key], 0.0
+
+
 def solve(problem: AbstractProblem, opts: SolverOptions = SolverOptions(), *, u_starts=None, x0=None,
           sensitivities: bool = True) -> Result:
     """Solve a design problem: vmapped multi-start AL, KKT polish, pick, sensitivities.
@@ -187,12 +205,10 @@ def solve(problem: AbstractProblem, opts: SolverOptions = SolverOptions(), *, u_
     """
     u0s = start_points(problem, opts, x0) if u_starts is None else jnp.asarray(u_starts, jnp.float64)
     scale = objective_scale(problem, u0s[0], opts)
-    tc = time.perf_counter()
-    compiled = solve_starts.lower(problem, u0s, jnp.asarray(scale), opts).compile() if hasattr(solve_starts, "lower") else None
-    compile_s = time.perf_counter() - tc
+    args = (problem, u0s, jnp.asarray(scale), opts)
+    compiled, compile_s = _compiled(solve_starts, args)
     t0 = time.perf_counter()
-    r = compiled(problem, u0s, jnp.asarray(scale), opts) if compiled is not None else solve_starts(problem, u0s, jnp.asarray(scale), opts)
-    r = jax.tree.map(np.asarray, jax.block_until_ready(r))
+    r = jax.tree.map(np.asarray, jax.block_until_ready(compiled(*args)))
     wall = time.perf_counter() - t0
     return _finish(problem, r, u0s, scale, opts, sensitivities, wall, compile_s)
 
@@ -247,10 +263,13 @@ def solve_many(problems: list[AbstractProblem], opts: SolverOptions = SolverOpti
     stacked = stack_problems(problems)
     u0s = jnp.stack([start_points(p, opts) for p in problems])
     scales = _scales(stacked, u0s[:, 0]) if opts.scale_objective else jnp.ones(len(problems))
+    args = (stacked, u0s, scales, opts)
+    compiled, compile_s = _compiled(_solve_many, args)
     t0 = time.perf_counter()
-    r = jax.tree.map(np.asarray, jax.block_until_ready(_solve_many(stacked, u0s, scales, opts)))
+    r = jax.tree.map(np.asarray, jax.block_until_ready(compiled(*args)))
     wall = time.perf_counter() - t0
-    return [_finish(p, jax.tree.map(lambda a: a[i], r), u0s[i], float(scales[i]), opts, False, wall / len(problems), 0.0)
+    return [_finish(p, jax.tree.map(lambda a: a[i], r), u0s[i], float(scales[i]), opts, False, wall / len(problems),
+                    compile_s / len(problems))
             for i, p in enumerate(problems)]
 
 

@@ -104,3 +104,13 @@ def test_infeasible_problem_reports_status():
     r = solve(p, SolverOptions(starts=2, outer=4, inner=50))
     assert r.status == "infeasible"
     assert not r.constraints["sum"]["satisfied"]
+
+
+def test_a_second_solve_of_the_same_shape_compiles_nothing():
+    p = _problem(False)
+    opts = SolverOptions(starts=2, outer=3, inner=20)
+    solve(p, opts)
+    q = eqx.tree_at(lambda q: q.a, p, jnp.asarray(1.5))  # new values, same program
+    r = solve(q, opts)
+    assert r.compile_s == 0.0
+    assert abs(r.objective - solve(q, opts).objective) == 0.0

@@ -20,19 +20,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from flapjax import config as C
 from flapjax.cli import main
-from flapjax.commands import control as control_cmd
-from flapjax.commands import linkage as linkage_cmd
 from flapjax.config import ConfigError, Field
-from flapjax.hover import SCHEMA as HOVER_SCHEMA
-from flapjax.actuator._config import SCHEMA as SWEEP_SCHEMA
 
-SCHEMAS = {
-    "sweep": SWEEP_SCHEMA,
-    "linkage": linkage_cmd.SCHEMA,
-    "hover": HOVER_SCHEMA,
-    "control": {**HOVER_SCHEMA, **control_cmd._schema()},
-}
+SCHEMAS = {name: C.get_kind(name).get_schema() for name in ("sweep", "linkage", "hover", "control", "design")}
 JUNK = ["", "x", "spann", "Span", "mass ", "1", "wing", "wings", "drive", "ratio", "étude", "a.b", "L5"]
 UNITS = ["47 mm", "4.7 cm", "3 kg", "0.0588 N*m/rad", "5 parsecs", "nan mm", "inf Hz", "1e400 m", "-2 mm",
          "0 m", "12", "mm", "", "abc", "3 +", "45 deg", "2 rad", "6 V", "1 A", "20 Hz", "1 s", "8.7 g", "(1"]
@@ -155,24 +147,12 @@ def _check(command: str, text_: str, path: str):
         assert len(lines) == 1 and lines[0].startswith(f"error: {path}: "), lines
 
 
-# linkage's load_config also runs a JAX search for the largest reachable stroke (~1 s):
-# in the fuzz loop its config show uses the cheap checks (schema, bounds, assembly) instead
-@contextlib.contextmanager
-def _cheap_linkage():
-    old = linkage_cmd.resolve_config
-    linkage_cmd.resolve_config = lambda p: linkage_cmd.check_config(p)[0]
-    try:
-        yield
-    finally:
-        linkage_cmd.resolve_config = old
-
-
 @settings(max_examples=500, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(docs)
 def test_fuzz_config_documents(case):
     command, doc = case
-    with tempfile.TemporaryDirectory() as d, _cheap_linkage():
+    with tempfile.TemporaryDirectory() as d:
         _check(command, document(doc), os.path.join(d, "c.toml"))
 
 
@@ -197,7 +177,7 @@ def test_fuzz_ran_enough_examples():
 
 def test_loader_errors_are_config_errors(tmp_path):
     """A few hand-picked documents straight through the loaders (no CLI)."""
-    from flapjax.actuator._config import load_problem
+    from flapjax.actuator import load_problem
 
     p = tmp_path / "c.toml"
     for t in ["wings = 3\n", 'wings = [1]\n', "drive = []\n", 'frequency = {start = nan}\n', "[simulation]\nharmonics = 1e3\n"]:

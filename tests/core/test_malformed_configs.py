@@ -45,7 +45,7 @@ CASES = [
     ("array length wrong", "linkage", "[inverse]\nsegments = [0.5, 0.5]\n", [], "inverse.segments", "needs four time fractions"),
     ("inconsistent bounds", "linkage", "[design]\nratio_min = 3.0\nratio_max = 2.0\n", [], "design.ratio_max", "must exceed design.ratio_min"),
     ("incompatible unit", "linkage", '[linkage]\nL1 = "5 s"\n', [], "linkage.L1", "not compatible"),
-    ("unreachable stroke", "linkage", "[linkage]\ngear_ratio = 1.0\n[design]\nstroke_deg = 170\n", [], "design.stroke_deg", "unreachable"),
+    ("unreachable stroke", "linkage", "[linkage]\ngear_ratio = 1.0\n[design]\nstroke = 170\n", [], "design.stroke", "unreachable"),
     ("array length wrong", "hover", "[body]\ninertia = [1e-5, 2e-5]\n", [], "body.inertia", "expected 3 values"),
     ("zero-length wing", "hover", "[wing]\nlength = 0\n", [], "wing.length", "must be positive"),
     ("invalid choice", "hover", '[limit_cycle]\nobjective = "fastest"\n', [], "limit_cycle.objective", "must be one of"),

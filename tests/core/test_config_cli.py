@@ -114,6 +114,7 @@ def test_config_show(capsys):
     ("linkage.toml", "linkage", lambda c: c["linkage"]["L1"] == 0.005),
     ("vejdani2022.toml", "hover", lambda c: abs(c["body"]["mass"] - 8.7e-3) < 1e-15),
     ("control.toml", "control", lambda c: c["optimiser"]["starts"] == 8 and "body" in c),
+    ("design.toml", "design", lambda c: "design" in c and len(c["wings"]) == 10),
 ])
 def test_config_show_detects_every_command(capsys, name, command, probe):
     from flapjax.config import configs_dir
@@ -137,7 +138,7 @@ def test_config_show_units_and_detection(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "mixes tables of the control and linkage configs" in err[0]
     assert main(["config", "show", str(p), "--command", "nope"]) == 2
-    assert "--command: no config for 'nope'" in capsys.readouterr().err
+    assert "--command: no config kind 'nope'" in capsys.readouterr().err
 
 
 def test_help_shows_examples(capsys):
@@ -161,7 +162,8 @@ def test_sweep_cli_end_to_end(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["sweep", str(cfg), "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
-    assert set(summary) == {"flapjax_version", "config", "wings", "status_counts", "chunks", "results_sha256"}
+    assert set(summary) == {"flapjax_version", "config", "wings", "status_counts", "chunks", "results_sha256",
+                            "status", "provenance"}
     assert summary["chunks"]["computed"] == summary["chunks"]["total"] and summary["chunks"]["reused"] == 0
     assert summary["status_counts"]["failed_elements"] == 0
     assert "sweep.csv" in (out / "README.txt").read_text()
@@ -178,3 +180,16 @@ def test_sweep_cli_end_to_end(tmp_path, capsys):
     # a finished --out is not overwritten silently
     assert main(["sweep", str(cfg), "--out", str(out), "--no-plots"]) == 2
     assert "already holds a finished run" in capsys.readouterr().err
+
+
+def test_config_show_converts_defaults_like_given_values(tmp_path, capsys):
+    """Issue 12: configs/design.toml without its amplitude lines shows the default limits in rad."""
+    from flapjax.config import configs_dir
+
+    text = "\n".join(l for l in (configs_dir() / "design.toml").read_text().splitlines()
+                     if not l.strip().startswith(("amplitude_min", "amplitude_max")))
+    p = _write(tmp_path, text, "d.toml")
+    assert main(["config", "show", str(p), "-q"]) == 0
+    c = json.loads(capsys.readouterr().out)["design"]["constraints"]
+    assert c["amplitude_min"] == pytest.approx(0.2617993877991494, rel=1e-15)
+    assert c["amplitude_max"] == pytest.approx(1.0471975511965976, rel=1e-15)

@@ -160,7 +160,7 @@ def test_same_config_twice_gives_identical_numbers(tmp_path):
     a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("a", "b"))
     assert a["results_sha256"] == b["results_sha256"] and a["wings"] == b["wings"]
     assert a["config"]["hash"] == b["config"]["hash"]
-    prov = a["config"]["provenance"]
+    prov = a["provenance"]
     for k in ("flapjax_version", "jax_version", "jaxlib_version", "devices", "config_hash", "timestamp"):
         assert prov[k]
     assert a["config"]["resolved"]["wings"][0]["span"] == 0.047
