@@ -14,10 +14,10 @@ def parse(description: str):
 
 
 def study(config):
-    from flapjax.actuator._config import load_problem
-    from flapjax.actuator._study import run_study
+    """The sweep's in-memory results (a :class:`flapjax.actuator.SweepRun`) of ``flapjax.actuator.run``."""
+    from flapjax.actuator import run
 
-    return run_study(load_problem(config), progress=True)
+    return run(config, progress=True).data["sweep"]
 
 
 def table(rows, cols, fmt="{:>10.3f}"):

@@ -6,7 +6,7 @@
 import matplotlib.pyplot as plt
 
 from _common import out_dir, parse, study, table
-from flapjax.actuator._plots import fig11cd
+from flapjax.actuator import fig11cd
 
 args = parse(__doc__)
 st = study(args.config)

@@ -9,10 +9,10 @@ relative to f_n, and the peak-amplitude frequency against f_n.
 import matplotlib.pyplot as plt
 
 from _common import out_dir, parse, study, table
-from flapjax.actuator._plots import fig9
+from flapjax.actuator import fig9
 
 args = parse(__doc__)
-st = st_ = study(args.config)
+st = study(args.config)
 rows, worst = [], [0.0, 0.0, 0.0]
 for w in st.wings():
     fn = w["f_natural_hz"]

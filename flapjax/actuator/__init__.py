@@ -1,7 +1,12 @@
 """The resonant actuator of Zhang & Deng (2017): DC motor + gear + torsion spring driving a wing.
 
 Parameters and model (wing, aero, actuator, lumped system of eqs. (10)-(11)) -> theory
-(eqs. (29)-(44)) and solvers (harmonic balance, transient) -> the frequency-sweep study.
+(eqs. (29)-(44)) and solvers (harmonic balance, transient) -> the frequency-sweep study
+(:func:`run` -> :class:`flapjax.study.Study`).
+
+    >>> from flapjax.actuator import run
+    >>> study = run("configs/zhang2017.toml")          # or a Config, a dict, None
+    >>> study.data["wings"][0]["f_natural_hz"]
 """
 
 from ._wing import (
@@ -78,14 +83,18 @@ from ._sweep import (
     batch_simulate,
 )
 from ._config import (
+    KIND,
     SCHEMA,
+    CONFIG_TABLES,
     Problem,
     load_problem,
+    problem_from_config,
     problem_from_dict,
+    config_from_dict,
 )
 from ._study import (
-    Study,
-    run_study,
+    run,
+    SweepRun,
     chunk_plan,
     SUMMARY_WING_KEYS,
     DEFAULT_CHUNK_SIZE,
@@ -95,5 +104,18 @@ from ._plots import (
     fig8,
     fig9,
     fig11cd,
+    figures,
     save_all,
 )
+
+_LAZY = {"run_benchmark": "._benchmark", "scipy_baseline_point": "._benchmark"}  # the benchmark imports flapjax.design
+
+__all__ = sorted([n for n in dir() if not n.startswith("_")] + list(_LAZY))
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,28 +1,30 @@
-"""The resonant-actuator problem as a config describes it: config -> parameter pytrees.
+"""The resonant-actuator config kind ``"sweep"``: schema, merge rule, checks, and config -> parameters.
 
-:data:`SCHEMA` documents every key, its unit and default; :func:`load_problem`
-reads a TOML file (deep-merged over the shipped ``configs/zhang2017.toml``
-unless ``meta.inherit = false``), validates it, converts it to SI and builds the
-:class:`Problem` of wings, actuator, air and drive.
+:data:`KIND` registers the kind with the one loader (:func:`flapjax.config.load`):
+:data:`SCHEMA` documents every key, its config unit and default (defaults are written
+in the key's config unit and converted like given values); a user file is deep-merged
+over the shipped ``configs/zhang2017.toml`` unless ``meta.inherit = false``.
+:func:`problem_from_config` builds the :class:`Problem` of wings, actuator, air and
+drive (Zhang & Deng 2017, eqs. (10)-(11), (45)) from a resolved
+:class:`~flapjax.config.Config`; :func:`load_problem` reads a file through the loader.
 """
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import os
-from pathlib import Path
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from ._model import Actuator, Gear, Motor, Spring, System, WireSpring, lump
 from ._aero import Aero
-from ..config import ConfigError, Field, deep_merge, default_config_path, load_toml, to_si, validate
+from ..config import Config, ConfigError, Field, Kind, deep_merge, default_config_path, load, load_toml, to_si, validate
 from ._simulate import SimOptions
 from ._wing import PlanformWing, Wing, stack
 
-__all__ = ["SCHEMA", "Problem", "load_problem", "problem_from_dict"]
+__all__ = ["KIND", "SCHEMA", "CONFIG_TABLES", "Problem", "load_problem", "problem_from_config", "problem_from_dict", "config_from_dict"]
 
 _opt = lambda unit, doc, si=None, **kw: Field(float, None, unit=unit, si=si, doc=doc, **kw)
 
@@ -144,15 +146,16 @@ def _grid(start, stop, step, file, key):
     return np.round(start + step * np.arange(n), 12)
 
 
-def _wing(w: dict, file, i) -> Wing:
-    key = f"wings[{i}]"
-    need = _TABLE_KEYS if w["form"] == "table" else _PLANFORM_KEYS
-    for k in need:
-        if w[k] is None:
-            raise ConfigError(file, f"{key}.{k}", f"missing required key for a '{w['form']}' wing")
+def _grids(fr: dict, file) -> tuple[np.ndarray, np.ndarray]:
+    """The fine and the paper frequency grids (Hz) of a ``[frequency]`` table."""
+    fine = _grid(fr["start"], fr["stop"], fr["step"], file, "frequency.step" if fr["stop"] > fr["start"] else "frequency.stop")
+    return fine, _grid(fr["start"], fr["stop"], fr["paper_step"], file, "frequency.paper_step")
+
+
+def _wing(w: dict) -> Wing:
     offset = w["offset"] or 0.0
     if w["form"] == "table":
-        wing = Wing.from_table(
+        return Wing.from_table(
             w["mass"] if w["mass"] is not None else np.nan,
             w["span"],
             offset,
@@ -162,31 +165,43 @@ def _wing(w: dict, file, i) -> Wing:
             w["inertia"],
             r1_hat=w["r1"] if w["r1"] is not None else 0.5,
         )
-        return wing
     return PlanformWing(w["span"], w["chord"], w["shape_p"], w["shape_q"], w["areal_density"], offset).to_wing()
 
 
-def problem_from_dict(raw: dict, file: str | os.PathLike = "<config>") -> Problem:
-    """Validate a raw config table (defaults merged unless ``meta.inherit = false``) and build it."""
-    file = str(file)
-    if not isinstance(raw, dict):
+def _prepare(defaults: dict, user: dict, file) -> dict:
+    """The merge rule of the kind: ``user`` deep-merged over the shipped ``defaults``, unless
+    ``meta.inherit = false`` (then ``user`` alone). A user's wire geometry replaces the shipped K_s.
+
+    The drive amplitude's unit depends on the drive kind (V for voltage, A for current), so
+    it is checked here, on the merged table, against ``drive.kind``.
+    """
+    if not isinstance(user, dict):
         raise ConfigError(file, None, "expected a table")
-    meta = raw.get("meta", {})
+    meta = user.get("meta", {})
     inherit = meta.get("inherit", True) if isinstance(meta, dict) else True
-    user_spring = raw.get("actuator", {}).get("spring", {}) if isinstance(raw.get("actuator", {}), dict) else {}
+    act = user.get("actuator", {})
+    user_spring = act.get("spring", {}) if isinstance(act, dict) else {}
     user_spring = user_spring if isinstance(user_spring, dict) else {}
+    raw = user
     if inherit is True:
-        base = load_toml(default_config_path("zhang2017"))
+        base = copy.deepcopy(defaults)
         if any(k in user_spring for k in _WIRE_KEYS) and "stiffness" not in user_spring:
-            base["actuator"]["spring"].pop("stiffness", None)  # the user's wire geometry replaces K_s
-        raw = deep_merge(base, raw)
-    cfg = validate(raw, SCHEMA, file=file)
-    # drive amplitude: the unit depends on the drive kind
-    kind = cfg["drive"]["kind"]
-    amp_raw = raw.get("drive", {}).get("amplitude", 6.0)
-    amplitude = to_si(amp_raw, "V" if kind == "voltage" else "A", None, file=file, key="drive.amplitude")
-    cfg["drive"]["amplitude"] = amplitude
-    sp = cfg["actuator"]["spring"]
+            base.get("actuator", {}).get("spring", {}).pop("stiffness", None)  # the user's wire geometry replaces K_s
+        raw = deep_merge(base, user)
+    drive = raw.get("drive", {})
+    if isinstance(drive, dict) and drive.get("kind", "voltage") in ("voltage", "current") and "amplitude" in drive:
+        unit = "V" if drive.get("kind", "voltage") == "voltage" else "A"
+        to_si(drive["amplitude"], unit, None, file=file, key="drive.amplitude")
+    return raw
+
+
+def _check(values: dict, file) -> None:
+    """Combination rules of a validated sweep config (raises :class:`ConfigError`).
+
+    The spring: either ``stiffness`` or the complete wire geometry of eq. (45) (whose K_s is
+    then filled in); non-empty frequency grids; unique wing names; the keys each wing form needs.
+    """
+    sp = values["actuator"]["spring"]
     wire = [sp[k] is not None for k in _WIRE_KEYS]
     if sp["stiffness"] is not None and any(wire):
         raise ConfigError(file, "actuator.spring", "give either stiffness or the wire geometry, not both")
@@ -194,12 +209,40 @@ def problem_from_dict(raw: dict, file: str | os.PathLike = "<config>") -> Proble
         if not all(wire):
             missing = [k for k, g in zip(_WIRE_KEYS, wire) if not g][0]
             raise ConfigError(file, f"actuator.spring.{missing}", "missing: the wire geometry needs youngs_modulus, wire_diameter, coil_diameter and turns")
-        spring = WireSpring(*(sp[k] for k in _WIRE_KEYS))
-        sp["stiffness"] = float(spring.stiffness_N_m_rad)
+        sp["stiffness"] = float(WireSpring(*(sp[k] for k in _WIRE_KEYS)).stiffness_N_m_rad)
     elif sp["stiffness"] is None:
         raise ConfigError(file, "actuator.spring.stiffness", "missing: give stiffness or the wire geometry")
-    else:
-        spring = Spring(sp["stiffness"])
+    _grids(values["frequency"], file)
+    names = [w["name"] for w in values["wings"]]
+    if len(set(names)) != len(names):
+        raise ConfigError(file, "wings", "wing names must be unique")
+    for i, w in enumerate(values["wings"]):
+        for k in _TABLE_KEYS if w["form"] == "table" else _PLANFORM_KEYS:
+            if w[k] is None:
+                raise ConfigError(file, f"wings[{i}].{k}", f"missing required key for a '{w['form']}' wing")
+
+
+# top-level tables that identify a sweep config (``flapjax config show``, ``detect_kind``)
+CONFIG_TABLES = ("wings", "actuator", "drive", "frequency", "air", "aero", "simulation", "meta")
+
+KIND = Kind("sweep", SCHEMA, defaults=("zhang2017",), tables=CONFIG_TABLES, check=_check, prepare=_prepare)
+
+
+def problem_from_config(config: Config) -> Problem:
+    """Build the :class:`Problem` of a resolved ``"sweep"`` :class:`~flapjax.config.Config`.
+
+    Arguments:
+        config: from :func:`flapjax.config.load` (``"sweep"``), SI units, checked.
+
+    Returns:
+        A :class:`Problem`: the wings of Table I (or planforms), the actuator of eqs.
+        (10)-(11) with K_s given or from the wire of eq. (45), the aero of eqs. (1)-(3).
+    """
+    cfg, file = config.values, config.file
+    kind = cfg["drive"]["kind"]
+    sp = cfg["actuator"]["spring"]
+    wire = all(sp[k] is not None for k in _WIRE_KEYS)
+    spring = WireSpring(*(sp[k] for k in _WIRE_KEYS)) if wire else Spring(sp["stiffness"])
     m, g = cfg["actuator"]["motor"], cfg["actuator"]["gear"]
     actuator = Actuator(
         Motor(m["resistance"], m["torque_constant"], m["inertia"], m["damping"]),
@@ -207,35 +250,15 @@ def problem_from_dict(raw: dict, file: str | os.PathLike = "<config>") -> Proble
         spring,
         drive=kind,
     )
-    fr = cfg["frequency"]
-    fine = _grid(fr["start"], fr["stop"], fr["step"], file, "frequency.step" if fr["stop"] > fr["start"] else "frequency.stop")
-    paper = _grid(fr["start"], fr["stop"], fr["paper_step"], file, "frequency.paper_step")
-    names = [w["name"] for w in cfg["wings"]]
-    if len(set(names)) != len(names):
-        raise ConfigError(file, "wings", "wing names must be unique")
-    wings = stack([_wing(w, file, i) for i, w in enumerate(cfg["wings"])])
+    fine, paper = _grids(cfg["frequency"], file)
     sim = cfg["simulation"]
-    opts = SimOptions(
-        method=sim["method"],
-        harmonics=sim["harmonics"],
-        quadrature=sim["quadrature"],
-        model=sim["model"],
-        cycles=sim["cycles"],
-        samples_per_cycle=sim["samples_per_cycle"],
-        rtol=sim["rtol"],
-        atol=sim["atol"],
-        max_steps=sim["max_steps"],
-        settle_tol=sim["settle_tol"],
-        initial=sim["initial"],
-        stepping=sim["stepping"],
-        steps_per_cycle=sim["steps_per_cycle"],
-    )
+    opts = SimOptions(**{k: sim[k] for k in _SIM_KEYS})
     return Problem(
-        names=tuple(names),
-        wings=wings,
+        names=tuple(w["name"] for w in cfg["wings"]),
+        wings=stack([_wing(w) for w in cfg["wings"]]),
         actuator=actuator,
         aero=Aero(cfg["air"]["density"], cfg["aero"]["angle_of_attack"]),
-        amplitude=amplitude,
+        amplitude=cfg["drive"]["amplitude"],
         frequency_hz=fine,
         paper_frequency_hz=paper,
         options=opts,
@@ -244,11 +267,30 @@ def problem_from_dict(raw: dict, file: str | os.PathLike = "<config>") -> Proble
     )
 
 
+_SIM_KEYS = ("method", "harmonics", "quadrature", "model", "cycles", "samples_per_cycle", "rtol", "atol",
+             "max_steps", "settle_tol", "initial", "stepping", "steps_per_cycle")
+
+
+def config_from_dict(raw: dict, file: str | os.PathLike = "<config>") -> Config:
+    """A ``"sweep"`` :class:`~flapjax.config.Config` from a raw table taken as the user's file
+    (merged over the shipped defaults by the kind's rule, validated, checked)."""
+    file = str(file)
+    defaults = load_toml(default_config_path(KIND.defaults[0]))
+    values = validate(_prepare(defaults, raw, file), SCHEMA, file=file)
+    _check(values, file)
+    return Config("sweep", values, file)
+
+
+def problem_from_dict(raw: dict, file: str | os.PathLike = "<config>") -> Problem:
+    """Validate a raw config table (defaults merged unless ``meta.inherit = false``) and build it."""
+    return problem_from_config(config_from_dict(raw, file))
+
+
 def load_problem(path: str | os.PathLike | None = None) -> Problem:
-    """Load a resonant-actuator config (default: the shipped ``configs/zhang2017.toml``).
+    """Load a resonant-actuator config through :func:`flapjax.config.load` (``"sweep"``;
+    default: the shipped ``configs/zhang2017.toml``) and build its :class:`Problem`.
 
     Raises:
         ConfigError: one line naming the file, the dotted key and the problem.
     """
-    path = Path(path) if path is not None else default_config_path("zhang2017")
-    return problem_from_dict(load_toml(path), file=path)
+    return problem_from_config(load("sweep", path))

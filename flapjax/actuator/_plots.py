@@ -1,4 +1,4 @@
-"""Figures of Zhang & Deng (2017) from a :class:`~flapjax.actuator._study.Study` (matplotlib, Agg).
+"""Figures of Zhang & Deng (2017) from a :class:`~flapjax.actuator.SweepRun` (matplotlib, Agg).
 
 - :func:`fig8` frequency responses (amplitude, velocity amplitude, mean lift) per wing,
   simulated on both grids with the analytic curves of eq. (31) overlaid;
@@ -18,7 +18,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["fig7d", "fig8", "fig9", "fig11cd", "save_all"]
+__all__ = ["fig7d", "fig8", "fig9", "fig11cd", "figures", "save_all"]
 
 
 def fig8(study):
@@ -129,14 +129,29 @@ def fig7d(study):
     return fig
 
 
+FIGURES = (("fig7d_amplitudes", fig7d), ("fig8_frequency_response", fig8), ("fig9_characteristic", fig9),
+           ("fig11cd_peak_frequencies", fig11cd))
+
+
+def _drawer(fn, study):
+    def draw(path):
+        fig = fn(study)
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+
+    return draw
+
+
+def figures(study) -> dict:
+    """``{file.png: draw(path)}`` for Figs. 7(d), 8, 9 and 11(c, d) of a sweep (a :class:`flapjax.study.Study`'s figures)."""
+    return {f"{name}.png": _drawer(fn, study) for name, fn in FIGURES}
+
+
 def save_all(study, out) -> list[Path]:
     """Write fig7d, fig8, fig9 and fig11cd PNGs into ``out``; returns the paths."""
     out = Path(out)
     paths = []
-    for name, fn in (("fig7d_amplitudes", fig7d), ("fig8_frequency_response", fig8), ("fig9_characteristic", fig9), ("fig11cd_peak_frequencies", fig11cd)):
-        fig = fn(study)
-        p = out / f"{name}.png"
-        fig.savefig(p, dpi=110)
-        plt.close(fig)
-        paths.append(p)
+    for name, draw in figures(study).items():
+        draw(out / name)
+        paths.append(out / name)
     return paths

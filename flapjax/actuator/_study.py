@@ -1,8 +1,10 @@
-"""Typed results of a resonant-actuator study, and their JSON/CSV forms.
+"""The frequency-sweep study of the resonant actuator (Zhang & Deng 2017, Secs. IV-D, IV-E, Table I).
 
-:func:`run_study` runs a :class:`~flapjax.actuator._config.Problem` end to end (paper and
-fine sweeps, characteristic frequencies, analytic predictions) and returns a
-:class:`Study`, which knows how to write ``summary.json`` and ``sweep.csv``.
+config -> :class:`~flapjax.actuator._config.Problem` -> paper- and fine-grid sweeps
+(harmonic balance, eq. (11)) -> refined characteristic frequencies and eq. (31)-(38)
+predictions -> :func:`run` returns a :class:`flapjax.study.Study` (``summary.json``,
+``sweep.csv``, Figs. 7(d), 8, 9, 11). :class:`SweepRun` holds the in-memory results
+(``study.data["sweep"]``) that the summary rows, the CSV columns and the figures read.
 """
 
 from __future__ import annotations
@@ -10,19 +12,22 @@ from __future__ import annotations
 import collections
 import dataclasses
 import hashlib
+import tempfile
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..io import provenance, write_csv, write_json, write_readme
-from ._config import Problem
+from .. import config as C
+from ..io import write_csv
+from ..study import Study
+from ._config import Problem, config_from_dict, problem_from_config
 from ._simulate import SteadyState
 from ..status import Status, count_status, status_names
 from ._sweep import Characteristics, SweepResult, analytic_curves, batch_simulate, characteristic_frequencies
 
-__all__ = ["Study", "run_study", "chunk_plan", "SUMMARY_WING_KEYS", "DEFAULT_CHUNK_SIZE"]
+__all__ = ["run", "SweepRun", "chunk_plan", "SUMMARY_WING_KEYS", "DEFAULT_CHUNK_SIZE", "README_FILES"]
 
 SUMMARY_WING_KEYS = (
     "name",
@@ -51,13 +56,14 @@ _STATE_FIELDS = tuple(f.name for f in dataclasses.fields(SteadyState))
 
 
 @dataclasses.dataclass
-class Study:
-    """A finished sweep study.
+class SweepRun:
+    """The in-memory results of a sweep study (``Study.data["sweep"]``), and their rows and columns.
 
     Attributes:
         problem: the :class:`~flapjax.actuator._config.Problem` it ran.
         fine, paper: :class:`~flapjax.actuator._sweep.SweepResult` on the fine and the paper grids.
         characteristics: :class:`~flapjax.actuator._sweep.Characteristics` (refined on the simulated model).
+        chunks: the chunk counts of the run (total, computed, reused, chunk_size, points).
     """
 
     problem: Problem
@@ -135,30 +141,6 @@ class Study:
             "failed_elements": self.failures(),
         }
 
-    def summary(self, results_sha256: str | None = None) -> dict:
-        """The ``summary.json`` document.
-
-        Keys: ``flapjax_version``, ``config`` (path, hash, resolved config, provenance:
-        versions, devices, timestamp), ``wings`` (one row per wing), ``status_counts``,
-        ``chunks`` (total/computed/reused) and ``results_sha256`` (of ``sweep.csv``).
-        """
-        from .. import __version__
-
-        prov = provenance(self.problem.resolved, config_file=self.problem.source)
-        return {
-            "flapjax_version": __version__,
-            "config": {
-                "path": self.problem.source,
-                "hash": prov["config_hash"],
-                "resolved": self.problem.resolved,
-                "provenance": prov,
-            },
-            "wings": self.wings(),
-            "status_counts": self.status_counts(),
-            "chunks": self.chunks,
-            "results_sha256": results_sha256,
-        }
-
     def csv_columns(self) -> dict:
         """Tidy columns, one row per (grid, wing, frequency)."""
         cols: dict[str, list] = {}
@@ -187,20 +169,10 @@ class Study:
                 cols.setdefault(k, []).extend(list(v))
         return cols
 
-    def save(self, out: str | Path) -> None:
-        """Write ``sweep.csv``, ``summary.json`` and ``README.txt`` into ``out`` (atomically).
-
-        ``summary.json`` is written last: its presence marks a finished run.
-        """
-        out = Path(out)
-        text = write_csv(out / "sweep.csv", self.csv_columns())
-        write_readme(out, README_FILES, title="flapjax sweep: frequency sweep of the resonant actuator")
-        write_json(out / "summary.json", self.summary(hashlib.sha256(text.encode()).hexdigest()))
-
 
 README_FILES = {
     "summary.json": "per-wing characteristic frequencies and amplitudes (SI / Hz / deg), status counts, "
-                    "chunk counts, the resolved config, its hash and provenance (versions, devices, time)",
+                    "chunk counts, the resolved config and its hash, provenance (versions, devices, time)",
     "sweep.csv": "one row per (grid, wing, frequency): simulated steady state and eq. (31) theory; "
                  "an empty cell is a non-finite value, and its row's status says why",
     "chunks/": "resumable chunks of the simulated points (chunk-NNNNN.npz + manifest.json); "
@@ -221,62 +193,132 @@ def _flat_points(problem: Problem, s):
 
 
 def chunk_plan(problem: Problem, chunk_size: int = DEFAULT_CHUNK_SIZE) -> tuple[str, int, int]:
-    """(key, points, chunk size) of a study's resumable chunks, as :func:`run_study` uses them."""
+    """(key, points, chunk size) of a study's resumable chunks, as :func:`run` uses them."""
     from ..config import config_hash
 
     n = len(problem.names) * (len(problem.paper_frequency_hz) + len(problem.frequency_hz))
     return "sweep:" + config_hash(problem.resolved), n, max(1, min(int(chunk_size), n))
 
 
-def run_study(
-    problem: Problem,
-    *,
-    progress: bool = False,
-    chunk_dir: str | Path | None = None,
-    chunk_size: int = DEFAULT_CHUNK_SIZE,
-) -> Study:
-    """Run a problem's paper-grid and fine-grid sweeps and refine its characteristic frequencies.
+def _csv_sha256(columns: dict) -> str:
+    """SHA-256 of the text :func:`flapjax.io.write_csv` writes for these columns."""
+    with tempfile.TemporaryDirectory() as d:
+        return hashlib.sha256(write_csv(Path(d) / "sweep.csv", columns).encode()).hexdigest()
 
-    The (wing, frequency) points of both grids are simulated in chunks of
-    ``chunk_size`` through :func:`flapjax.chunks.run_chunked`: with ``chunk_dir``
-    each finished chunk is saved there atomically, and a rerun on the same folder
-    (same config, same chunk size) reuses the finished chunks. Every chunk is padded
-    to ``chunk_size`` points, so one compiled program serves them all and the
-    result does not depend on which chunks were reused.
 
-    Arguments:
-        problem: a loaded :class:`~flapjax.actuator._config.Problem`.
-        progress: show a progress bar on a terminal.
-        chunk_dir: folder of the resumable chunks (``None``: in memory only).
-        chunk_size: points per chunk.
-
-    Returns:
-        A :class:`Study` (``study.chunks`` holds the chunk counts).
-    """
+def _simulate_points(problem: Problem, out, chunk_size: int, progress: bool) -> tuple[SteadyState, dict]:
+    """Every (wing, frequency) point of both grids, in resumable chunks (see :func:`run`)."""
     from ..chunks import run_chunked
+    from ..progress import info
 
     s = problem.systems()
     W = len(problem.names)
-    n_paper = len(problem.paper_frequency_hz)
     both, flat_s, V, Omega = _flat_points(problem, s)
     key, n, size = chunk_plan(problem, chunk_size)  # a chunk never pads beyond the whole study
+    chunk_dir = Path(out) / "chunks" if out is not None else None
 
     def compute(start, stop):
         idx = np.minimum(np.arange(start, start + size), n - 1)  # pad: one shape for every chunk
         part = jax.tree.map(lambda x: x[idx], (flat_s, V, Omega))
-        out = batch_simulate(*part, problem.options, chunk=size)
-        return {f: np.asarray(getattr(out, f))[: stop - start] for f in _STATE_FIELDS}
+        res = batch_simulate(*part, problem.options, chunk=size)
+        return {f: np.asarray(getattr(res, f))[: stop - start] for f in _STATE_FIELDS}
 
-    res = run_chunked(chunk_dir, n, size, compute, key=key, desc="sweep", progress=progress)
+    try:
+        res = run_chunked(chunk_dir, n, size, compute, key=key, desc="sweep", progress=progress)
+    except KeyboardInterrupt:
+        if chunk_dir is not None:
+            done = len(list(chunk_dir.glob("chunk-*.npz")))
+            info(f"flapjax sweep: interrupted; {done} finished chunk(s) kept in {chunk_dir}; "
+                 f"run again with --out {out} to resume")
+        raise
+    chunks = {"total": res.total, "computed": res.computed, "reused": res.reused, "chunk_size": size, "points": n}
+    if chunk_dir is not None and progress:
+        info(f"chunks: {res.total} total, {res.computed} computed, {res.reused} reused from {chunk_dir}")
     sim = SteadyState(**{f: jnp.asarray(res.arrays[f].reshape(W, -1)) for f in _STATE_FIELDS})
+    return sim, chunks
+
+
+def run(config=None, *, out=None, chunk_size: int | None = None, progress: bool = False) -> Study:
+    """Run the frequency-sweep study: paper and fine grids, refined characteristic frequencies.
+
+    The (wing, frequency) points of both grids are simulated in chunks of ``chunk_size``
+    through :func:`flapjax.chunks.run_chunked`: with ``out`` each finished chunk is saved
+    under ``out/chunks/`` atomically, and a rerun on the same folder (same config, same
+    chunk size) reuses the finished chunks. Every chunk is padded to ``chunk_size``
+    points, so one compiled program serves them all and the result does not depend on
+    which chunks were reused. The characteristic frequencies are then refined below the
+    grid spacing on the simulated model (:func:`~flapjax.actuator.characteristic_frequencies`)
+    and set beside the predictions of eqs. (29)-(38).
+
+    Arguments:
+        config: a ``"sweep"`` :class:`~flapjax.config.Config`, a TOML path, a raw table
+            (taken as the user's file) or ``None`` (the shipped ``configs/zhang2017.toml``).
+        out: folder of the resumable chunks (``None``: in memory only); the study itself is
+            written by ``Study.save(out)``.
+        chunk_size: points per chunk (default :data:`DEFAULT_CHUNK_SIZE`).
+        progress: show progress bars and the chunk counts (stderr).
+
+    Returns:
+        A :class:`flapjax.study.Study` of kind ``"sweep"``: ``summary`` (``wings`` rows with
+        :data:`SUMMARY_WING_KEYS`, ``status_counts``, ``chunks``, ``results_sha256``),
+        ``tables["sweep.csv"]``, the four figures, and ``data`` = ``{"sweep": SweepRun,
+        "problem": Problem, "wings": rows}``.
+
+    Raises:
+        ConfigError: a bad config, a bad ``chunk_size``, or an ``out`` holding chunks of another run.
+    """
+    from ..chunks import check_folder
+    from ..progress import info, progress as bar
+    from . import _plots
+
+    cfg = config_from_dict(config) if isinstance(config, dict) else C.resolve("sweep", config)
+    problem = problem_from_config(cfg)
+    chunk_size = DEFAULT_CHUNK_SIZE if chunk_size is None else chunk_size
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise C.ConfigError(problem.source, "--chunk-size", f"must be a positive integer, got {chunk_size}")
+    if out is not None:
+        check_folder(Path(out) / "chunks", *chunk_plan(problem, chunk_size))
+    if progress:
+        F = len(problem.frequency_hz) + len(problem.paper_frequency_hz)
+        info(f"flapjax sweep: {len(problem.names)} wings x {F} frequencies from {problem.source}")
+    sim, chunks = _simulate_points(problem, out, chunk_size, progress)
+    s = problem.systems()
+    W = len(problem.names)
+    both = np.concatenate([problem.paper_frequency_hz, problem.frequency_hz])
     A, Av, L, E = analytic_curves(s, jnp.full((W,), problem.amplitude, dtype=jnp.float64), 2 * np.pi * jnp.asarray(both))
     full = SweepResult(jnp.asarray(both), sim, A, Av, L, E)
-    split = lambda sl: jax.tree.map(lambda a: a[..., sl], full)
+    split = lambda sl: jax.tree.map(lambda a: a[..., sl], full)  # noqa: E731
+    n_paper = len(problem.paper_frequency_hz)
     paper, fine = split(slice(0, n_paper)), split(slice(n_paper, None))
-    from ..progress import progress as bar
-
     with bar(total=1, desc="refine characteristic frequencies", unit="step", disable=not progress) as pb:
         ch = characteristic_frequencies(s, problem.amplitude, fine, problem.options)
         pb.update(1)
-    chunks = {"total": res.total, "computed": res.computed, "reused": res.reused, "chunk_size": size, "points": n}
-    return Study(problem, fine, paper, ch, chunks)
+    data = SweepRun(problem, fine, paper, ch, chunks)
+    rows, columns, fails = data.wings(), data.csv_columns(), data.failures()
+    from .. import __version__
+
+    summary = {
+        "flapjax_version": __version__,
+        "config": {"path": problem.source, "hash": C.config_hash(problem.resolved), "resolved": problem.resolved},
+        "wings": rows,
+        "status_counts": data.status_counts(),
+        "chunks": chunks,
+        "results_sha256": _csv_sha256(columns),
+    }
+    bad = [r["status"] for r in rows if r["status"] != "ok"]
+    status = "ok" if not fails else (bad[0] if bad else Status.NOT_CONVERGED.name.lower())
+    return Study(
+        kind="sweep",
+        title="flapjax sweep: frequency sweep of the resonant actuator",
+        summary=summary,
+        config=cfg,
+        status=status,
+        headline=f"sweep: {W} wing(s) x {len(both)} frequencies, {fails} failed element(s)",
+        tables={"sweep.csv": columns},
+        figures=_plots.figures(data),
+        readme=dict(README_FILES),
+        data={"sweep": data, "problem": problem, "wings": rows},
+    )
+
+
+run.takes_out = True

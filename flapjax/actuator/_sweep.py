@@ -15,18 +15,15 @@ prediction where the grid maximum sits on the grid's edge.
 
 from __future__ import annotations
 
-import functools
-
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
-from jax.sharding import Mesh, PartitionSpec as P
 from jaxtyping import Array, Float, Int
 
 from . import _theory as rz
 from ._model import System
-from ..sharding import chunk_size_for, gather, shard_batch
+from ..sharding import batched_map
 from ._simulate import SimOptions, SteadyState, simulate
 from ..status import Status
 
@@ -35,28 +32,20 @@ __all__ = ["SweepResult", "Characteristics", "sweep", "characteristic_frequencie
 _TWO_PI = 2 * np.pi
 
 
-def _vmapped(s, V, Omega, *, opts):
-    return jax.vmap(lambda s_, v_, w_: simulate(s_, v_, w_, opts))(s, V, Omega)
-
-
-@functools.partial(jax.jit, static_argnames=("opts",))
-def _simulate_flat(s: System, V, Omega, opts: SimOptions) -> SteadyState:
-    """vmap over a chunk. With several devices the chunk is sharded along its batch axis
-    (Mesh + NamedSharding) and ``shard_map`` runs each device's shard as an independent
-    program: the steady-state solves need no cross-device communication at all."""
-    devs = jax.devices()
-    if len(devs) == 1:
-        return _vmapped(s, V, Omega, opts=opts)
-    mesh = Mesh(np.array(devs), ("batch",))
-    f = jax.shard_map(functools.partial(_vmapped, opts=opts), mesh=mesh, in_specs=P("batch"), out_specs=P("batch"), check_vma=False)
-    return f(s, V, Omega)
+def _simulate_element(opts: SimOptions, element) -> SteadyState:
+    """One (system, drive, frequency) element; ``opts`` is the shared (static-only) pytree."""
+    s, V, Omega = element
+    return simulate(s, V, Omega, opts)
 
 
 def batch_simulate(s: System, V, Omega, opts: SimOptions = SimOptions(), *, chunk: int = 8192, progress=None) -> SteadyState:
-    """Simulate a flat batch of (system, drive, frequency) elements.
+    """Simulate a flat batch of (system, drive, frequency) elements with :func:`flapjax.sharding.batched_map`.
 
-    The batch is split into chunks of a fixed size (the last one padded), so one
-    compilation serves every chunk; each chunk is sharded over the local devices.
+    The batch is split into chunks of a fixed size (n rounded up to 256, capped at
+    ``chunk``, a multiple of the device count; the last one padded), so one compilation
+    serves every chunk and every call of the same size; each chunk is sharded over the
+    local devices. ``opts`` has static fields only, so it travels as the shared pytree
+    and a new but equal ``SimOptions`` reuses the compiled program.
 
     Arguments:
         s: batched :class:`System` with leading axis n. V, Omega: shape (n,).
@@ -66,22 +55,8 @@ def batch_simulate(s: System, V, Omega, opts: SimOptions = SimOptions(), *, chun
     Returns:
         A :class:`SteadyState` with leading axis n.
     """
-    n = int(jnp.shape(Omega)[0])
-    # fixed-size chunks (n rounded up to 256, capped, a multiple of the device count), so that
-    # repeated calls of one size reuse one compilation
-    chunk = chunk_size_for(n, chunk)
-    outs = []
-    for start in range(0, n, chunk):
-        idx = np.minimum(np.arange(start, start + chunk), n - 1)
-        part = jax.tree.map(lambda x: x[idx], (s, V, Omega))
-        out = gather(_simulate_flat(*shard_batch(part), opts))
-        # bring each chunk to the host before trimming the padding: slicing a sharded array
-        # launches another sharded program, which can deadlock XLA:CPU's forced host devices
-        out = jax.tree.map(lambda x: np.asarray(x)[: min(chunk, n - start)], out)
-        outs.append(out)
-        if progress is not None:
-            progress(min(chunk, n - start))
-    return jax.tree.map(lambda *xs: jnp.asarray(np.concatenate(xs)), *outs)
+    out = batched_map(_simulate_element, opts, (s, V, Omega), chunk=chunk, progress=progress)
+    return jax.tree.map(jnp.asarray, out)
 
 
 class SweepResult(eqx.Module):

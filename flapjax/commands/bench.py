@@ -1,4 +1,4 @@
-"""``flapjax bench``: time the Table I sweep against the scipy baseline (see flapjax.actuator._benchmark)."""
+"""``flapjax bench``: time the Table I sweep against the scipy baseline (:func:`flapjax.actuator.run_benchmark`)."""
 
 from __future__ import annotations
 
@@ -15,13 +15,12 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from ..actuator._benchmark import run_benchmark
+    from ..actuator import run_benchmark
     from ..progress import info
 
     scaling = tuple(n for n in (10, 100, 1000, 10000) if n <= args.max_wings)
     # with --json the results are the JSON on stdout and the log lines are informational (stderr, not with --quiet)
-    log = info if args.json else print
-    out = run_benchmark(scipy_points=args.scipy_points, scaling=scaling, progress=True, log=log)
+    out = run_benchmark(scipy_points=args.scipy_points, scaling=scaling, progress=True, log=info if args.json else print)
     if args.json:
         print(json.dumps(out, indent=2))
     return 0

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from flapjax.design import DesignVariables, evaluate
-from flapjax.actuator._simulate import SimOptions
+from flapjax.actuator import SimOptions
 
 from zd_fixtures import table1, wing
 
@@ -65,8 +65,8 @@ def test_analytic_gradients(fhz):
     "fhz,opts",
     [
         (None, SimOptions()),  # harmonic balance, implicit adjoint (the default)
-        (26.0, SimOptions()),
-        (None, SimOptions(method="transient", cycles=12)),  # diffrax, checkpointed reverse mode
+        pytest.param(26.0, SimOptions(), marks=pytest.mark.slow),
+        pytest.param(None, SimOptions(method="transient", cycles=12), marks=pytest.mark.slow),  # diffrax, checkpointed reverse mode
     ],
     ids=["harmonic-locked", "harmonic-26Hz", "transient-locked"],
 )
@@ -75,6 +75,7 @@ def test_simulated_gradients(fhz, opts):
     _check(lambda x: fun(x, 6), _x0(6))
 
 
+@pytest.mark.slow
 def test_simulated_and_analytic_gradients_agree_at_natural_frequency():
     # Physics cross-check: at ω_n both paths give nearly the same sensitivities of lift.
     x0 = _x0(0)

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 from flapjax.actuator import _theory as rz
-from flapjax.actuator._simulate import SimOptions, simulate
+from flapjax.actuator import SimOptions, simulate
 from flapjax.status import Status
-from flapjax.actuator._sweep import _simulate_flat, batch_simulate, characteristic_frequencies, sweep
+from flapjax.actuator import batch_simulate, characteristic_frequencies, sweep
+from flapjax.sharding import _chunk  # the jitted chunk program of batched_map
 
 from zd_fixtures import table1
 
@@ -36,10 +37,28 @@ def test_sweep_shapes_and_single_run_agreement():
 def test_repeated_sweeps_do_not_recompile():
     s = jax.tree.map(lambda x: x[:2], table1().systems())
     sweep(s, 6.0, np.array([25.0, 30.0]), OPTS)
-    n = _simulate_flat._cache_size()
+    n = _chunk._cache_size()
     sweep(s, 5.0, np.array([26.0, 31.0]), OPTS)
-    sweep(jax.tree.map(lambda x: x[::-1], s), 6.0, np.array([27.0, 29.0]), OPTS)
-    assert _simulate_flat._cache_size() == n
+    sweep(jax.tree.map(lambda x: x[::-1], s), 6.0, np.array([27.0, 29.0]), SimOptions())  # an equal, new SimOptions
+    assert _chunk._cache_size() == n
+
+
+def test_batch_simulate_traces_once_per_shape(monkeypatch):
+    """batch_simulate goes through flapjax.sharding.batched_map: one trace serves every chunk and call."""
+    import equinox as eqx
+
+    from flapjax.actuator import _sweep
+
+    counted = eqx.debug.assert_max_traces(_sweep._simulate_element, max_traces=1)
+    monkeypatch.setattr(_sweep, "_simulate_element", counted)
+    s = jax.tree.map(lambda x: jnp.repeat(x[:1], 300, axis=0), table1().systems())
+    Omega = 2 * np.pi * jnp.linspace(25.0, 35.0, 300)
+    # 300 points in chunks of 256: two chunks (the last padded), one compilation
+    a = batch_simulate(s, jnp.full(300, 6.0), Omega, OPTS, chunk=256)
+    b = batch_simulate(s, jnp.full(300, 5.0), Omega[::-1], OPTS, chunk=256)
+    assert a.amplitude_rad.shape == b.amplitude_rad.shape == (300,)
+    one = jax.jit(simulate, static_argnames="opts")(jax.tree.map(lambda x: x[0], s), 6.0, Omega[299], OPTS)
+    assert float(a.amplitude_rad[299]) == pytest.approx(float(one.amplitude_rad), rel=1e-12)
 
 
 def test_per_wing_voltages_are_batched():
@@ -49,6 +68,7 @@ def test_per_wing_voltages_are_batched():
     assert float(r.sim.amplitude_rad[1, 0]) == pytest.approx(float(one.amplitude_rad), rel=1e-12)
 
 
+@pytest.mark.slow
 def test_characteristic_frequencies_on_the_paper_grid():
     """Zhang & Deng's claims for all ten wings at 6 V, from the paper's 1 Hz grid refined on the model.
 
@@ -80,8 +100,7 @@ def test_sharded_sweep_matches_single_device(tmp_path):
     code = textwrap.dedent(
         """
         import jax, numpy as np
-        from flapjax.actuator._config import load_problem
-        from flapjax.actuator._sweep import sweep
+        from flapjax.actuator import load_problem, sweep
         assert jax.device_count() == 2, jax.devices()
         p = load_problem()
         s = jax.tree.map(lambda x: x[:3], p.systems())

@@ -11,7 +11,7 @@ TABLE1_FN_HZ = np.array([35.98, 36.41, 31.76, 31.49, 33.85, 31.57, 27.83, 23.29,
 
 @functools.lru_cache(maxsize=None)
 def table1():
-    from flapjax.actuator._config import load_problem
+    from flapjax.actuator import load_problem
 
     return load_problem()
 
@@ -22,7 +22,7 @@ def wing(i):
 
 
 def system(i, drive="voltage"):
-    from flapjax.actuator._model import Actuator, lump
+    from flapjax.actuator import Actuator, lump
 
     p = table1()
     a = p.actuator
