@@ -4,13 +4,14 @@ with the stroke half-amplitude in [15°, 60°] and the peak current below the st
 Compared with the paper's fixed design (K_s = 0.00588 N·m/rad, N_g = 10) at its f_n.
 
 All 10 wings x 2 objectives x 8 starts run as one vmapped program per objective
-(:func:`flapjax.design.optimize_many`). Usage: ``python experiments/codesign_table1.py [CONFIG]``
+(:func:`flapjax.optimize.solve_many`). Usage: ``python experiments/codesign_table1.py [CONFIG]``
 (default: the shipped configs/design.toml, whose [design] table supplies bounds and limits).
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -19,18 +20,16 @@ import jax
 
 jax.config.update("jax_enable_x64", True)
 
-import equinox as eqx  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from flapjax.design import DesignProblem, SolverOptions, build_problem, load_design_config, optimize_many, vehicle_metrics  # noqa: E402
-from flapjax.design._config import DesignConfig  # noqa: E402
+from flapjax.design import build_problem, design_config, vehicle_metrics  # noqa: E402
+from flapjax.optimize import SolverOptions, solve_many  # noqa: E402
 
 
-def _weighted(p):
-    """The same problem with the static objective label "weighted" (its weights pick the metric)."""
-    return DesignProblem(p.base, p.lower, p.upper, p.limits, variables=p.variables, log_scale=p.log_scale, objective="weighted",
-                         constraint_names=p.constraint_names, method=p.method, harmonics=p.harmonics, weights=p.weights)
+def _weighted(p, w):
+    """The same problem with the static objective label "weighted" and weights w (they pick the metric)."""
+    return dataclasses.replace(p, objective="weighted", weights=jnp.asarray(w, jnp.float64))
 
 
 def main():
@@ -42,19 +41,14 @@ def main():
     ap.add_argument("--inner", type=int, default=100, help="Adam steps per round (the KKT polish finishes)")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    cfg = load_design_config(args.config)
+    cfg = design_config(args.config)
     names = cfg.problem.names
     # both objectives as weighted problems w·(lift, efficiency, −power) with w = e_lift or
     # e_efficiency: the same static structure, so all 2 x 10 problems share one compilation
     weights = {"max_lift": [1.0, 0.0, 0.0], "max_efficiency": [0.0, 1.0, 0.0]}
-    probs = []
-    for objective, w in weights.items():
-        for name in names:
-            d = dict(cfg.design, wing=name, objective="max_lift")
-            p = build_problem(DesignConfig(cfg.problem, d, None, cfg.resolved, cfg.source))
-            probs.append(eqx.tree_at(lambda q: q.weights, p, jnp.asarray(w)))
-    probs = [_weighted(p) for p in probs]
-    sol = optimize_many(probs, SolverOptions(starts=args.starts, outer=args.outer, inner=args.inner))
+    probs = [_weighted(build_problem(cfg, wing=name), w) for w in weights.values() for name in names]
+    res = solve_many(probs, SolverOptions(starts=args.starts, outer=args.outer, inner=args.inner))
+    sol = [{"x": r.design, "objective": r.objective, "status": r.status, "metrics": r.info} for r in res]
     results = {"max_lift": sol[: len(names)], "max_efficiency": sol[len(names):]}
     # the paper's design (K_s = 0.00588, N_g = 10 from zhang2017.toml) at its own f_n
     method = cfg.design["method"]

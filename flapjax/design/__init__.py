@@ -1,14 +1,19 @@
-"""Co-design of the resonant actuator: design variables, problems, optimisation, sweeps.
+"""Co-design of the resonant actuator: design variables, problems, studies, sweeps.
+
+config -> :class:`DesignConfig` (:func:`design_config`) -> :class:`DesignProblem` (an
+instance of :class:`flapjax.optimize.AbstractProblem`, :func:`build_problem`) ->
+:func:`flapjax.optimize.solve` (multi-start augmented Lagrangian, KKT polish, envelope
+sensitivities) -> :func:`run` (the study: optimum, grid check, sensitivity check,
+design sweep) -> files.
 
 - :class:`Vehicle`, :data:`PARAMETERS`, :func:`vehicle_metrics`: the vehicle as one pytree
   addressed by dotted config paths, and its steady-state metrics.
-- :class:`DesignProblem`, :func:`optimize`: constrained gradient-based design
-  (augmented Lagrangian + box projection with optax, multi-start vmapped, KKT polish,
-  sensitivities by the envelope theorem), :func:`grid_check`.
+- :func:`named_sensitivities`, :func:`check_named_sensitivities`: the optimum's
+  sensitivities by config name, and their central-difference check.
+- :func:`evaluate_designs`, :func:`expand`, :func:`pareto_mask`: design sweeps.
 - :class:`DesignVariables`, :func:`evaluate`: the original five-variable interface.
 """
 
-from ._optimize import DesignResult, SolverOptions, check_sensitivities, grid_check, optimize, optimize_many, optimum_value, polish, start_points
 from ._problem import CONSTRAINTS, OBJECTIVES, DesignProblem
 from ._variables import DesignVariables, Metrics, apply, evaluate
 from ._vehicle import (
@@ -23,5 +28,17 @@ from ._vehicle import (
     set_values,
     vehicle_metrics,
 )
-from ._config import DESIGN_SCHEMA, DesignConfig, build_problem, design_config_from_dict, load_design_config
+from ._config import (DESIGN_SCHEMA, KIND, SWEEP_SCHEMA, DesignConfig, build_problem, design_config,
+                      design_config_from_dict, load_design_config, parameter_value)
+from ._results import check_named_sensitivities, named_sensitivities, physical_constraints, sensitivity_keys
 from ._sweep import evaluate_designs, expand, feasible_mask, pareto_mask
+from ._study import run
+
+__all__ = [
+    "CONSTRAINTS", "OBJECTIVES", "DesignProblem", "DesignVariables", "Metrics", "apply", "evaluate", "METRIC_NAMES",
+    "PARAMETERS", "Parameter", "Vehicle", "VehicleMetrics", "get_values", "parameter", "parameter_names", "set_values",
+    "vehicle_metrics", "DESIGN_SCHEMA", "KIND", "SWEEP_SCHEMA", "DesignConfig", "build_problem", "design_config",
+    "design_config_from_dict", "load_design_config", "parameter_value", "check_named_sensitivities",
+    "named_sensitivities", "physical_constraints", "sensitivity_keys", "evaluate_designs", "expand", "feasible_mask",
+    "pareto_mask", "run",
+]

@@ -20,7 +20,7 @@ def landscape(grid: dict, result, path) -> None:
     fig.colorbar(cs, ax=ax, label=result.problem.objective)
     ax.contourf(X[..., 0], X[..., 1], (~feas).astype(float), levels=[0.5, 1.5], colors="none", hatches=["//"])
     ax.contour(X[..., 0], X[..., 1], feas.astype(float), levels=[0.5], colors="w", linewidths=1)
-    x = [result.x[n] for n in names]
+    x = [result.design[n] for n in names]
     ax.plot(*x, "r*", ms=14, label="gradient optimum")
     ax.set_xscale("log" if result.problem.log_scale[0] else "linear")
     ax.set_yscale("log" if result.problem.log_scale[1] else "linear")

@@ -1,11 +1,12 @@
 """Design problems over the resonant actuator: variables, objective, constraints.
 
-A :class:`DesignProblem` names the design variables (dotted paths of
-:data:`~flapjax.design.PARAMETERS`) with their bounds, one objective and the
-enabled constraints with their limits. The optimiser works in box coordinates
-u ∈ [0, 1]ⁿ (log-spaced between the bounds for positive variables), on a
-scaled objective f̃ (to be minimised) and constraints g̃ ≤ 0 normalised by their
-limits; :meth:`DesignProblem.physical` maps everything back to SI.
+A :class:`DesignProblem` is an instance of the one optimisation core
+(:class:`flapjax.optimize.AbstractProblem`): it names the design variables (dotted
+paths of :data:`~flapjax.design.PARAMETERS`) with their SI bounds, one objective and
+the enabled constraints with their limits, and evaluates them from the steady-state
+:func:`~flapjax.design.vehicle_metrics`. The solver works in box coordinates
+u ∈ [0, 1]ⁿ (log-spaced between the bounds for positive variables) on the
+constraints g̃ ≤ 0 normalised by their limits.
 
 Objectives (Zhang & Deng 2017, Secs. III-B, III-C): ``max_lift`` (mean lift,
 Sec. III-B obs. 2), ``max_efficiency`` (aerodynamic over electrical power,
@@ -18,11 +19,13 @@ and passive-rotation limits) and ``lift_min`` (mean lift ≥ target).
 from __future__ import annotations
 
 import equinox as eqx
+import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ..actuator._periodic import HarmonicOptions
-from ._vehicle import Vehicle, VehicleMetrics, set_values, vehicle_metrics
+from ..actuator import HarmonicOptions
+from ..optimize import AbstractProblem, Evaluation
+from ._vehicle import Vehicle, VehicleMetrics, get_values, set_values, vehicle_metrics
 
 __all__ = ["OBJECTIVES", "CONSTRAINTS", "DesignProblem"]
 
@@ -46,24 +49,29 @@ CONSTRAINTS = {
 }
 
 
-class DesignProblem(eqx.Module):
+def _arrays(tree):
+    """Every float leaf as a float64 array (so that the core's sensitivities see it)."""
+    return jax.tree.map(lambda a: jnp.asarray(a, jnp.float64) if isinstance(a, float) else a, tree)
+
+
+class DesignProblem(AbstractProblem):
     """A bounded, constrained design problem over a :class:`~flapjax.design.Vehicle`.
 
     Fields:
-        base: the vehicle whose other parameters stay fixed.
-        variables: dotted paths of the design variables (static).
+        base: the vehicle whose other parameters stay fixed (start 0 of the solver).
         lower, upper: SI bounds of the variables, shape (n,).
+        limits: SI limits of the enabled constraints, shape (m,).
+        variables: dotted paths of the design variables (static).
         log_scale: per variable, whether u maps log-uniformly between the bounds (static).
         objective: a key of :data:`OBJECTIVES` (static).
         constraint_names: the enabled keys of :data:`CONSTRAINTS` (static).
-        limits: their SI limits, shape (m,).
-        weights: for ``objective = "weighted"``: w in w·(lift, efficiency, −power).
         method: ``"harmonic"`` or ``"analytic"`` metrics (static).
         harmonics: harmonic-balance options (plain-jnp linear solves by default, see
-            :class:`~flapjax.actuator._periodic.HarmonicOptions`).
+            :class:`~flapjax.actuator.HarmonicOptions`).
+        weights: for ``objective = "weighted"``: w in w·(lift, efficiency, −power).
     """
 
-    base: Vehicle
+    base: Vehicle = eqx.field(converter=_arrays)
     lower: Float[Array, " n"]
     upper: Float[Array, " n"]
     limits: Float[Array, " m"]
@@ -82,37 +90,45 @@ class DesignProblem(eqx.Module):
             if c not in CONSTRAINTS:
                 raise ValueError(f"unknown constraint {c!r}; known: {list(CONSTRAINTS)}")
 
-    @property
-    def n(self) -> int:
-        return len(self.variables)
+    # ------------------------------------------------------------ the core's interface
 
     @property
-    def m(self) -> int:
-        return len(self.constraint_names)
+    def maximize(self) -> bool:
+        return OBJECTIVES[self.objective][1] > 0
 
-    def to_x(self, u):
-        """Box coordinates u ∈ [0, 1]ⁿ → SI design variables x."""
-        log = jnp.asarray(self.log_scale)
-        lo, hi = self.lower, self.upper
-        safe_lo = jnp.where(log, lo, 1.0)
-        safe_hi = jnp.where(log, hi, 1.0)
-        x_log = safe_lo * (safe_hi / safe_lo) ** u
-        return jnp.where(log, x_log, lo + u * (hi - lo))
+    @property
+    def inequality_names(self) -> tuple[str, ...]:
+        return self.constraint_names
 
-    def to_u(self, x):
-        """SI design variables → box coordinates (inverse of :meth:`to_x`)."""
-        log = jnp.asarray(self.log_scale)
-        lo, hi = self.lower, self.upper
-        safe = lambda a: jnp.where(log, a, 1.0)
-        u_log = jnp.log(safe(x) / safe(lo)) / jnp.log(safe(hi) / safe(lo))
-        return jnp.where(log, u_log, (x - lo) / (hi - lo))
+    equality_names = ()
+
+    def initial(self):
+        """The base vehicle's values of the variables (start 0)."""
+        return get_values(self.base, self.variables)
+
+    def evaluate(self, x) -> Evaluation:
+        """Objective, normalised constraints and status of the design ``x`` (SI)."""
+        m = vehicle_metrics(set_values(self.base, self.variables, x), self.method, self.harmonics)
+        f = self.objective_value(m)
+        return Evaluation(f, self.normalised_constraints(m), jnp.zeros((0,)), m.status, f)
+
+    def info(self, x) -> dict:
+        """The steady-state metrics at ``x`` (host floats, and the status name)."""
+        from ..status import status_names
+
+        m = _metrics_at(self, jnp.asarray(x, jnp.float64))
+        out = {f: float(getattr(m, f)) for f in m.__dataclass_fields__ if f != "status"}
+        out["status"] = status_names(jnp.reshape(m.status, (1,)))[0]
+        return out
+
+    # ------------------------------------------------------------ physical quantities
 
     def vehicle(self, u) -> Vehicle:
-        """The base vehicle with the design variables at u."""
+        """The base vehicle with the design variables at box coordinates u."""
         return set_values(self.base, self.variables, self.to_x(u))
 
     def metrics(self, u) -> VehicleMetrics:
-        """Steady-state metrics of the design at u."""
+        """Steady-state metrics of the design at box coordinates u."""
         return vehicle_metrics(self.vehicle(u), self.method, self.harmonics)
 
     def objective_value(self, m: VehicleMetrics):
@@ -133,8 +149,7 @@ class DesignProblem(eqx.Module):
         r = self.constraint_values(m) / self.limits
         return jnp.where(upper, r - 1.0, 1.0 - r)
 
-    def scaled(self, u, scale):
-        """(f̃, g̃, metrics) at u: f̃ = −sense · objective / scale (minimised)."""
-        m = self.metrics(u)
-        sense = OBJECTIVES[self.objective][1]
-        return -sense * self.objective_value(m) / scale, self.normalised_constraints(m), m
+
+@eqx.filter_jit
+def _metrics_at(problem: DesignProblem, x):
+    return vehicle_metrics(set_values(problem.base, problem.variables, x), problem.method, problem.harmonics)

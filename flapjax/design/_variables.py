@@ -15,11 +15,8 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
-from ..actuator import _theory as rz
-from ..actuator._model import Actuator, Spring, lump
-from ..actuator._aero import Aero
-from ..actuator._simulate import SimOptions, simulate
-from ..actuator._wing import Wing
+from .. import actuator as rz
+from ..actuator import Actuator, Aero, SimOptions, Spring, Wing, lump, simulate
 
 __all__ = ["DesignVariables", "Metrics", "apply", "evaluate"]
 
@@ -35,8 +32,7 @@ class DesignVariables(eqx.Module):
 
     @classmethod
     def from_base(cls, wing: Wing, actuator: Actuator, amplitude) -> "DesignVariables":
-        f = lambda x: jnp.asarray(x, dtype=jnp.float64)
-        return cls(f(actuator.spring.stiffness_N_m_rad), f(actuator.gear.ratio), f(wing.span_m), f(wing.chord_m), f(amplitude))
+        return cls(*(jnp.asarray(a, jnp.float64) for a in (actuator.spring.stiffness_N_m_rad, actuator.gear.ratio, wing.span_m, wing.chord_m, amplitude)))
 
 
 class Metrics(eqx.Module):
@@ -56,7 +52,7 @@ def apply(x: DesignVariables, wing: Wing, actuator: Actuator) -> tuple[Wing, Act
 
     The wing keeps its areal density and non-dimensional moments, so J_w, B_s2
     and the lift gain scale with R_w and c̄ (eqs. (1), (3)). A wire spring is
-    replaced by an equivalent :class:`~flapjax.actuator._model.Spring` of stiffness K_s.
+    replaced by an equivalent :class:`~flapjax.actuator.Spring` of stiffness K_s.
     """
     wing = eqx.tree_at(lambda w: (w.span_m, w.chord_m), wing, (x.span_m, x.chord_m))
     actuator = eqx.tree_at(lambda a: (a.gear.ratio, a.spring), actuator, (x.gear_ratio, Spring(x.stiffness_N_m_rad)))

@@ -24,23 +24,17 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
-from ..actuator import _theory as rz
-from ..actuator._model import Actuator, Spring, WireSpring, lump
-from ..actuator._aero import Aero
-from ..actuator._periodic import HarmonicOptions, steady_state_harmonic
+from .. import actuator as rz
+from ..actuator import Actuator, Aero, HarmonicOptions, PlanformWing, Spring, Wing, WireSpring, lump, steady_state_harmonic
 from ..status import Status
-from ..actuator._wing import PlanformWing, Wing
 
 __all__ = ["Vehicle", "Parameter", "PARAMETERS", "parameter", "parameter_names", "set_values", "get_values", "VehicleMetrics", "vehicle_metrics"]
-
-_f = lambda x: jnp.asarray(x, dtype=jnp.float64)
-
 
 class Vehicle(eqx.Module):
     """Wing + actuator + air + drive of the resonant actuator (SI).
 
     Fields:
-        wing: :class:`~flapjax.actuator._wing.Wing` (Table I form) or :class:`~flapjax.actuator._wing.PlanformWing`.
+        wing: :class:`~flapjax.actuator.Wing` (Table I form) or :class:`~flapjax.actuator.PlanformWing`.
         actuator: motor, gear, spring (stiffness or wire geometry, eq. (45)) and drive kind.
         aero: air density and angle of attack.
         drive_amplitude: V (voltage drive, volts) or I (current drive, amperes).
@@ -57,7 +51,7 @@ class Vehicle(eqx.Module):
 
     def __init__(self, wing, actuator, aero=Aero(), drive_amplitude=6.0, frequency_hz=30.0, lock_frequency=True):
         self.wing, self.actuator, self.aero = wing, actuator, aero
-        self.drive_amplitude, self.frequency_hz = _f(drive_amplitude), _f(frequency_hz)
+        self.drive_amplitude, self.frequency_hz = jnp.asarray(drive_amplitude, jnp.float64), jnp.asarray(frequency_hz, jnp.float64)
         self.lock_frequency = bool(lock_frequency)
 
     def summary_wing(self) -> Wing:
@@ -140,13 +134,13 @@ def set_values(v: Vehicle, names: tuple[str, ...], values) -> Vehicle:
     if not names:
         return v
     wheres = [PARAMETERS[n].where for n in names]
-    vals = tuple(_f(values[i]) for i in range(len(names)))
+    vals = tuple(jnp.asarray(values[i], jnp.float64) for i in range(len(names)))
     return eqx.tree_at(lambda t: tuple(w(t) for w in wheres), v, vals)
 
 
 def get_values(v: Vehicle, names: tuple[str, ...]) -> Float[Array, " n"]:
     """The named leaves of ``v`` as a vector (SI)."""
-    return jnp.stack([_f(PARAMETERS[n].where(v)) for n in names]) if names else jnp.zeros((0,))
+    return jnp.stack([jnp.asarray(PARAMETERS[n].where(v), jnp.float64) for n in names]) if names else jnp.zeros((0,))
 
 
 class VehicleMetrics(eqx.Module):
@@ -206,7 +200,7 @@ def vehicle_metrics(v: Vehicle, method: str = "harmonic", harmonics: HarmonicOpt
     Arguments:
         v: the vehicle.
         method: ``"harmonic"`` (periodic steady state of eq. (11) by harmonic balance,
-            :mod:`flapjax.actuator._periodic`) or ``"analytic"`` (eq. (31) + eqs. (42)-(44)).
+            :func:`flapjax.actuator.steady_state_harmonic`) or ``"analytic"`` (eq. (31) + eqs. (42)-(44)).
         harmonics: harmonic-balance resolution.
 
     Returns:

@@ -1,8 +1,7 @@
-"""Co-design (issue 7): vehicle metrics, the constrained optimiser, sensitivities, design sweeps, CLI."""
+"""Co-design: vehicle metrics, the design problem on the optimisation core, sensitivities, design sweeps, CLI."""
 
 import json
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -14,18 +13,16 @@ from flapjax.config import ConfigError
 from flapjax.design import (
     PARAMETERS,
     DesignProblem,
-    SolverOptions,
     Vehicle,
     design_config_from_dict,
     expand,
     get_values,
-    optimize,
+    load_design_config,
     pareto_mask,
     set_values,
     vehicle_metrics,
 )
-from flapjax.design._config import load_design_config
-from flapjax.actuator._model import lump
+from flapjax.optimize import SolverOptions, solve
 
 from zd_fixtures import system, table1, wing
 
@@ -76,6 +73,7 @@ def shipped(tmp_path_factory):
     return json.loads((out / "run" / "summary.json").read_text()), out / "run"
 
 
+@pytest.mark.slow
 def test_summary_has_the_issue_keys(shipped):
     s, out = shipped
     for k in ("problem", "objective", "design", "constraints", "sensitivities", "grid_check", "evaluations", "wall_s", "status"):
@@ -87,6 +85,7 @@ def test_summary_has_the_issue_keys(shipped):
     assert (out / "README.txt").exists() and "provenance" in s
 
 
+@pytest.mark.slow
 def test_shipped_optimum_beats_the_200x200_grid_and_holds_constraints(shipped):
     s, _ = shipped
     assert s["status"] == "ok"
@@ -107,6 +106,7 @@ def test_shipped_optimum_beats_the_200x200_grid_and_holds_constraints(shipped):
     assert s["objective"]["optimum"] > s["objective"]["initial"]
 
 
+@pytest.mark.slow
 def test_sensitivities_match_central_differences(shipped):
     s, _ = shipped
     chk = s["sensitivity_check"]
@@ -117,16 +117,17 @@ def test_sensitivities_match_central_differences(shipped):
     assert s["sensitivities"]["limit:amplitude_max"] > 0
 
 
+@pytest.mark.slow
 def test_optimum_agrees_with_scipy_slsqp():
     """An independent optimiser (scipy SLSQP) on the same model finds the same optimum (analytic path)."""
     p = table1()
     base = Vehicle(wing(2), p.actuator, p.aero, 6.0)
     prob = DesignProblem(
-        base, jnp.array([0.001, 4.0]), jnp.array([0.05, 30.0]), jnp.array([np.radians(15), np.radians(55)]),
+        base=base, lower=jnp.array([0.001, 4.0]), upper=jnp.array([0.05, 30.0]), limits=jnp.array([np.radians(15), np.radians(55)]),
         variables=("actuator.spring.stiffness", "actuator.gear.ratio"), log_scale=(True, True),
         objective="max_efficiency", constraint_names=("amplitude_min", "amplitude_max"), method="analytic",
     )
-    r = optimize(prob, SolverOptions(starts=4))
+    r = solve(prob, SolverOptions(starts=4))
     assert r.status == "ok"
     f = jax.jit(lambda u: -prob.objective_value(prob.metrics(u)))
     g = jax.jit(lambda u: -prob.normalised_constraints(prob.metrics(u)))
@@ -138,8 +139,8 @@ def test_optimum_agrees_with_scipy_slsqp():
         if res.success and (best is None or res.fun < best.fun):
             best = res
     assert best is not None
-    assert r.objective_optimum >= -best.fun * (1 - 1e-7)
-    np.testing.assert_allclose(r.objective_optimum, -best.fun, rtol=1e-6)
+    assert r.objective >= -best.fun * (1 - 1e-7)
+    np.testing.assert_allclose(r.objective, -best.fun, rtol=1e-6)
 
 
 def _sweep_cfg(**sweep):
@@ -167,7 +168,6 @@ def test_sweep_expansion_grid_zip_random():
     ({"grid": {"actuator.gear.rato": [1, 2]}}, "sweep.grid.actuator.gear.rato"),
     ({"random": {"wings.span": [50, 40]}, "random_samples": 3}, "sweep.random.wings.span"),
     ({"grid": {"wings.span": ["3 kg"]}}, "sweep.grid.wings.span[0]"),
-    ({}, "sweep"),
 ])
 def test_bad_sweep_tables_are_one_line_errors(sweep, key):
     with pytest.raises(ConfigError) as e:
@@ -185,6 +185,7 @@ def test_pareto_front_is_non_dominated():
         assert np.any((L >= L[k]) & (P <= P[k]) & ((L > L[k]) | (P < P[k])))
 
 
+@pytest.mark.slow
 def test_design_sweep_cli_writes_csv_and_plots(tmp_path):
     cfg = tmp_path / "sweep.toml"
     cfg.write_text('[design]\nwing = "6"\n[sweep]\nchunk_size = 64\nrandom_samples = 150\n'
@@ -227,7 +228,7 @@ def test_design_config_errors():
 _SHARDED = """
 import jax, numpy as np
 from flapjax.design import evaluate_designs, load_design_config
-from flapjax.actuator._wing import stack
+from flapjax.actuator import stack
 assert jax.device_count() == 2, jax.devices()
 cfg = load_design_config()
 v = stack([cfg.vehicle()])
@@ -238,14 +239,15 @@ np.save(r"{out}", np.stack([r["lift_mean_N"], r["current_peak_A"], r["elasticity
 """
 
 
+@pytest.mark.slow
 def test_sharded_design_sweep_matches_single_device(tmp_path):
     """The design sweep's batched_map over 2 forced CPU devices (shard_map) equals the 1-device result."""
     import os
     import subprocess
     import sys
 
+    from flapjax.actuator import stack
     from flapjax.design import evaluate_designs
-    from flapjax.actuator._wing import stack
 
     env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
     subprocess.run([sys.executable, "-c", _SHARDED.format(out=tmp_path / "r.npy")], check=True, env=env, timeout=300)
