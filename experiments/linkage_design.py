@@ -1,20 +1,23 @@
-"""Linkage design study (Vejdani et al. 2022, Sec. 2): the issue-4 acceptance figures.
+"""Linkage design study (Vejdani et al. 2022, Sec. 2): the issue-4 acceptance figures, on the public API.
 
 Runs, on the shipped config (configs/linkage.toml):
   0. kinematics figures: autodiff G vs eq. (2), J_design vs scipy, dJ/dL vs central FD;
   1. quadrature error of J_design against node count (vs a 256-node reference);
-  2. the vmapped multi-start gradient design, with the objective-evaluation counter
-     cross-checked by a host callback inside the objective;
-  3. the two Nelder-Mead baselines (all constraints penalised / stroke eliminated);
+  2. the vmapped multi-start design (flapjax.optimize.solve on flapjax.linkage.LinkageDesign),
+     with the evaluation counter cross-checked by a host callback inside the objective;
+  3. the Nelder-Mead baseline (flapjax.optimize.nelder_mead) from the same starts;
   4. constraint check by dense sampling and the local feasible-neighbour check;
-  5. the free-gear-ratio variant.
+  5. the envelope sensitivities against central differences of the re-solved optimum;
+  6. the free-gear-ratio variant.
 
-Usage: /work/venv/bin/python experiments/linkage_design.py [--quick]
-(about 3-4 min on 2 cores; --quick runs only section 0, about 15 s)
+Usage: .venv/bin/python experiments/linkage_design.py [--quick]
+(several minutes on 2 cores, mostly compilation; --quick runs only section 0)
 """
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import math
 import sys
 import time
@@ -26,11 +29,11 @@ import numpy as np
 
 import flapjax  # noqa: F401
 from flapjax import linkage as L
-from flapjax.commands.linkage import _problem, load_config
+from flapjax import optimize as O
 
 
 def kinematics_figures():
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests" / "linkage"))
     import test_linkage as T
 
     B = jnp.linspace(0, 2 * jnp.pi, 2001)
@@ -47,14 +50,26 @@ def kinematics_figures():
           f"{np.max(np.abs(g - fd)) / np.max(np.abs(fd)):.1e}")
 
 
+COUNT = {"n": 0}
+
+
+class CountedDesign(L.LinkageDesign):
+    """The same problem, counting objective evaluations on the host."""
+
+    def evaluate(self, y):
+        jax.debug.callback(lambda: COUNT.__setitem__("n", COUNT["n"] + 1))
+        return super().evaluate(y)
+
+
 def main():
     kinematics_figures()
     if "--quick" in sys.argv:
         return
-    cfg = load_config(None)
+    cfg = L.load_config(None)
     d = cfg["design"]
-    lk0 = L.make_linkage(*(cfg["linkage"][k] for k in ("L1", "L2", "L3", "L4", "gear_ratio")))
-    prob = _problem(cfg, lk0)
+    lk0 = L.initial_linkage(cfg.values)
+    prob = L.design_problem(cfg.values)
+    opts = L.solver_options(d["starts"], d["seed"], d["outer_iterations"], d["inner_iterations"])
 
     print("1. quadrature error of J_design (relative to 256 nodes)")
     for lk, name in [(lk0, "initial"), (L.make_linkage(1.0, 5.9, 1.3755, 6.0, 1.5), "near-optimal")]:
@@ -63,60 +78,57 @@ def main():
         print(f"   {name}: " + ", ".join(f"N={n}: {e:.1e}" for n, e in errs.items()))
 
     print("2. gradient design with evaluation counter check")
-    count = {"n": 0}
-    orig = L._objective
+    U = O.start_points(prob, opts)
+    counted = CountedDesign(*(getattr(prob, f.name) for f in dataclasses.fields(prob)))
+    one = O.solve(counted, dataclasses.replace(opts, starts=1), u_starts=U[:1], sensitivities=False)
+    # the core counts the L-BFGS evaluations; the host also sees one constraint evaluation per outer
+    # round (multiplier update) and one at the start (objective_initial)
+    print(f"   start 0: reported evaluations {one.evaluations}, host-counted {COUNT['n']} "
+          f"(incl. 1 per outer round for the multiplier update and 1 for objective_initial)")
+    res = O.solve(prob, opts, u_starts=U)
+    J = res.objective * prob.j_ref
+    print(f"   J = {J:.17g}, evaluations total {res.evaluations}, wall {res.wall_s:.2f} s "
+          f"(+{res.compile_s:.1f} s compile), status {res.status}, per start {[s['status'] for s in res.starts]}")
 
-    def counted(problem, x):
-        jax.debug.callback(lambda: count.__setitem__("n", count["n"] + 1))
-        return orig(problem, x)
-
-    x0 = L.sample_starts(prob, d["starts"], d["seed"])
-    L._objective = counted
-    try:
-        one = L.optimise_design(prob, x0[:1], n_outer=d["outer_iterations"], max_inner=d["inner_iterations"])
-    finally:
-        L._objective = orig
-    # optimise_design runs the optimiser twice (compile + timed run) and _post_jit does not call _objective
-    print(f"   start 0: reported evaluations {int(one.evaluations[0])}, host-counted {count['n'] // 2}")
-    res = L.optimise_design(prob, x0, n_outer=d["outer_iterations"], max_inner=d["inner_iterations"])
-    b = int(res.best)
-    print(f"   J = {float(res.J[b]):.17g}, evaluations total {int(res.evaluations.sum())} "
-          f"(per start {np.asarray(res.evaluations).tolist()}), wall {res.wall_s:.2f} s, "
-          f"violation {float(res.violation[b]):.1e}, status {np.asarray(res.status).tolist()}")
-
-    print("3. Nelder-Mead baselines from the same starts")
-    for elim in (False, True):
-        t0 = time.perf_counter()
-        base = L.baseline_nelder_mead(prob, x0, maxfev=d["baseline_maxfev"], eliminate=elim)
-        bb = base["best"]
-        print(f"   eliminate={elim}: J = {base['J'][bb]:.17g}, evaluations total {int(base['evaluations'].sum())}, "
-              f"wall {base['wall_s']:.2f} s (+{time.perf_counter() - t0 - base['wall_s']:.1f} s compile), "
-              f"violation {base['violation'][bb]:.1e}; ratio {base['evaluations'].sum() / res.evaluations.sum():.1f}x")
+    print("3. Nelder-Mead baseline from the same starts (same reduced problem, exact penalty)")
+    t0 = time.perf_counter()
+    base = O.nelder_mead(prob, U, max_evaluations=d["baseline_maxfev"])
+    print(f"   J = {base['objective'] * prob.j_ref:.17g}, evaluations total {base['evaluations']}, "
+          f"wall {base['wall_s']:.2f} s (+{time.perf_counter() - t0 - base['wall_s']:.1f} s compile), "
+          f"violation {base['violation']:.1e}; ratio {base['evaluations'] / res.evaluations:.1f}x")
 
     print("4. constraints of the optimum")
-    xb = res.x[b]
-    lk = prob.linkage(xb)
+    x = np.asarray(res.info["ratios"])
+    lk = prob.linkage(jnp.asarray(x))
     beta = jnp.linspace(0.0, 2 * jnp.pi, 100001)
     mu = np.degrees(np.asarray(L.transmission_angle(lk, beta)))
     ph = np.asarray(L.wing_angle(lk, beta))
     u = np.asarray(L.asin_argument(lk, beta))
     print(f"   stroke {math.degrees(float(L.stroke(lk).stroke)):.10f} deg (sampled {math.degrees(ph.max() - ph.min()):.10f}),"
           f" transmission [{mu.min():.4f}, {mu.max():.4f}] deg, max |asin arg| {np.abs(u).max():.4f},"
-          f" ratios {np.asarray(xb[:3]).round(6).tolist()} in [{d['ratio_min']}, {d['ratio_max']}]")
-    print(f"   local check: {L.local_check(prob, xb, n_dirs=400)}")
+          f" ratios {x[:3].round(6).tolist()} in [{d['ratio_min']}, {d['ratio_max']}]")
+    print(f"   local check: {O.local_check(prob, res, n_dirs=400)}")
 
-    print("5. free gear ratio in [1, 3]")
-    cfg2 = dict(cfg, design=dict(d, free_gear_ratio=True))
-    prob2 = _problem(cfg2, lk0)
-    x02 = L.sample_starts(prob2, d["starts"], d["seed"])
-    r2 = L.optimise_design(prob2, x02)
-    b2 = int(r2.best)
-    base2 = L.baseline_nelder_mead(prob2, x02, eliminate=False)
-    print(f"   gradient: x = {np.asarray(r2.x[b2]).round(6).tolist()}, J = {float(r2.J[b2]):.10g}, "
-          f"evaluations {int(r2.evaluations.sum())}, status {np.asarray(r2.status).tolist()}")
-    print(f"   Nelder-Mead (all penalised): J = {base2['J'][base2['best']]:.10g}, "
-          f"evaluations {int(base2['evaluations'].sum())}")
-    print(f"   local check: {L.local_check(prob2, r2.x[b2], n_dirs=200)}")
+    print("5. envelope sensitivities dJ*/dtheta vs central differences (active set read off the AL point)")
+    uu, mult = np.asarray(res.u), np.asarray(res.multipliers)
+    sets = (uu <= 1e-9, uu >= 1 - 1e-9, np.r_[mult[:prob.m] > 0, np.ones(prob.p, bool)])
+    chk = O.check_sensitivities(prob, dataclasses.replace(res, sets=sets))
+    for name, e in chk["entries"].items():
+        print(f"   {name:14s} autodiff {e['autodiff'] * prob.j_ref:+.8e}  FD {e['finite_difference'] * prob.j_ref:+.8e}")
+    print(f"   max rel error {chk['max_rel_error']:.1e} (significant entries), max elasticity error "
+          f"{chk['max_elasticity_error']:.1e}")
+
+    print("6. free gear ratio in [1, 3]")
+    v2 = copy.deepcopy(cfg.values)
+    v2["design"]["free_gear_ratio"] = True
+    prob2 = L.design_problem(v2)
+    U2 = O.start_points(prob2, opts)
+    r2 = O.solve(prob2, opts, u_starts=U2)
+    base2 = O.nelder_mead(prob2, U2, max_evaluations=d["baseline_maxfev"])
+    print(f"   gradient: x = {np.asarray(r2.info['ratios']).round(6).tolist()}, J = {r2.objective * prob2.j_ref:.10g}, "
+          f"evaluations {r2.evaluations}, status {r2.status}")
+    print(f"   Nelder-Mead: J = {base2['objective'] * prob2.j_ref:.10g}, evaluations {base2['evaluations']}")
+    print(f"   local check: {O.local_check(prob2, r2, n_dirs=200)}")
 
 
 if __name__ == "__main__":

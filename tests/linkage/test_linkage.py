@@ -4,7 +4,10 @@ References are independent: the closed form eq. (2), dense sampling, law-of-cosi
 geometry, scipy quadrature with brentq root-finding, central finite differences.
 """
 
+import copy
+import dataclasses
 import math
+import re
 
 import jax
 import jax.numpy as jnp
@@ -14,8 +17,10 @@ import scipy.integrate
 import scipy.optimize
 
 import flapjax  # noqa: F401  (float64)
+from flapjax import config as C
 from flapjax import linkage as L
-from flapjax.config import ConfigError
+from flapjax import optimize as O
+from flapjax.config import ConfigError, Field
 from flapjax.status import Status
 
 LK = L.make_linkage(1.0, 4.0, 1.6, 4.2, 1.5)
@@ -156,35 +161,154 @@ def test_inverse_kinematics_forward_roundtrip():
     assert int(bad.status.max()) == Status.INFEASIBLE and bool(jnp.all(jnp.isfinite(bad.beta_dot)))
 
 
-def test_design_baseline_local_check_and_constraints():
+def test_max_feasible_stroke_closed_form_matches_stroke():
+    """The numpy toggle-position swing used by the config check agrees with :func:`stroke`."""
+    for lk in [LK] + _designs(10, seed=2):
+        L1 = float(lk.L1)
+        r2, r3, r4 = (float(getattr(lk, k)) / L1 for k in ("L2", "L3", "L4"))
+        box = L.make_design(L1, 1.0, 0.01, float(lk.gear_ratio), 1.01, 10.0)
+        prob = L.LinkageDesign(jnp.asarray([r2, r4]), jnp.asarray([r2, r4]), box.L1, box.stroke, box.mu_min,
+                               box.gear_ratio, jnp.asarray(r3), jnp.asarray(r3))
+        assert abs(L.max_feasible_stroke(prob, n_grid=1 + 1) - float(L.stroke(lk).stroke)) < 1e-9
+
+
+def _small_design(free_gear=False, n_nodes=32):
     ref = L.make_linkage(1.0, 4.0, 1.6, 4.2, 1.5)
-    prob = L.make_problem(1.0, math.radians(140), math.radians(30), 1.5, 1.2, 6.0, n_nodes=32, reference=ref)
-    x0 = L.sample_starts(prob, 1, 0)
-    base = L.baseline_nelder_mead(prob, x0)
-    xb = base["x"][base["best"]]
-    h, g = L.design_constraints(prob, jnp.asarray(xb))
-    assert abs(float(h[0])) < 1e-8 and float(jnp.max(g)) <= 1e-9
-    lk = prob.linkage(jnp.asarray(xb))
-    assert abs(math.degrees(float(L.stroke(lk).stroke)) - 140) < 0.01
-    mlo, mhi = L.transmission_angle_range(lk)
-    # transmission-angle limits checked by dense sampling too
-    mu = L.transmission_angle(lk, BETA)
+    return L.make_design(1.0, math.radians(140), math.radians(30), 1.5, 1.2, 6.0, free_gear=free_gear,
+                         n_nodes=n_nodes, reference=ref)
+
+
+@pytest.mark.slow
+def test_design_problem_completion_and_constraints():
+    """complete() solves the stroke equality; evaluate() reports the constraints of eqs. (1)-(2)."""
+    prob = _small_design()
+    opts = L.solver_options(starts=4, seed=1)
+    U = O.start_points(prob, opts)
+    X = np.asarray(L.complete_starts(prob, U))
+    for x in X:
+        lk = prob.linkage(jnp.asarray(x))
+        assert abs(math.degrees(float(L.stroke(lk).stroke)) - 140) < 1e-7
+        mu = np.asarray(L.transmission_angle(lk, BETA))
+        assert mu.min() > math.radians(30) and mu.max() < math.radians(150)  # feasible starts
+        assert 1.2 <= x[1] <= 6.0 and x[3] == 1.5
+    ev = prob.evaluate(prob.to_x(U[0]))
+    assert ev.inequality.shape == (4,) and abs(float(ev.equality[0])) < 1e-12
+    assert abs(float(ev.objective) * prob.j_ref - float(L.j_design(prob.linkage(jnp.asarray(X[0])), 32))) < 1e-14
+
+
+@pytest.mark.slow
+def test_design_optimum_baseline_local_check_and_sensitivities():
+    """The gradient design reaches the README optimum (J_design 0.0221253 at these bounds: it is
+    scale-free), no worse than the derivative-free baseline from the same start; no feasible
+    neighbour is better; the envelope sensitivities match central differences of the re-solved optimum."""
+    prob = _small_design()
+    opts = L.solver_options(starts=2, seed=0)
+    U = O.start_points(prob, opts)
+    res = O.solve(prob, opts, u_starts=U)
+    J = res.objective * prob.j_ref
+    assert res.status == "ok" and J <= 0.0221253 * (1 + 1e-6)
+    x = np.asarray(res.info["ratios"])
+    lk = prob.linkage(jnp.asarray(x))
+    assert abs(math.degrees(float(L.stroke(lk).stroke)) - 140) < 1e-7
+    mu = L.transmission_angle(lk, BETA)  # transmission-angle limits by dense sampling too
     assert float(mu.min()) >= math.radians(30) - 1e-9 and float(mu.max()) <= math.radians(150) + 1e-9
-    chk = L.local_check(prob, xb, n_dirs=40)
+    base = O.nelder_mead(prob, U[:1], max_evaluations=1500)
+    assert base["violation"] <= 1e-6 and J <= base["objective"] * prob.j_ref * (1 + 1e-9)
+    chk = O.local_check(prob, res, n_dirs=40)
     assert chk["feasible"] > 20 and chk["better"] == 0
+    # sensitivities: the active set read off the AL point (the polish is off)
+    u, mult = np.asarray(res.u), np.asarray(res.multipliers)
+    sets = (u <= 1e-9, u >= 1 - 1e-9, np.r_[mult[:prob.m] > 0, np.ones(prob.p, bool)])
+    chk = O.check_sensitivities(prob, dataclasses.replace(res, sets=sets))
+    assert chk["checked"] == len(res.sensitivities) >= 10
+    assert abs(res.sensitivities["upper[1]"]) > 1e-3  # L4/L1 sits at its upper bound
+    assert chk["max_rel_error"] < 1e-5, chk
 
 
-def test_config_errors(tmp_path):
-    from flapjax.commands.linkage import load_config
-
+def test_config_errors_and_units(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text("[linkage]\nL2 = 8.0\nL3 = 6.0\n")  # mm: too short to span L4 + L1
     with pytest.raises(ConfigError) as e:
-        load_config(str(p))
+        L.load_config(str(p))
     assert "assemble" in str(e.value) and "Grashof" in str(e.value)
-    p.write_text("[linkage]\ngear_ratio = 1.0\n[design]\nstroke_deg = 170\n")
+    p.write_text("[linkage]\ngear_ratio = 1.0\n[design]\nstroke = 170\n")
     with pytest.raises(ConfigError) as e:
-        load_config(str(p))
-    assert "unreachable" in str(e.value) and e.value.key == "design.stroke_deg"
-    cfg = load_config(None)
-    assert abs(cfg["design"]["stroke_deg"] - math.radians(140)) < 1e-15 and cfg["linkage"]["L1"] == 0.005
+        L.load_config(str(p))
+    assert "unreachable" in str(e.value) and e.value.key == "design.stroke"
+    p.write_text("[design]\nstroke_deg = 140\n")  # the old key names a unit it did not hold
+    with pytest.raises(ConfigError) as e:
+        L.load_config(str(p))
+    assert e.value.key == "design.stroke_deg" and "did you mean 'stroke'" in str(e.value)
+    cfg = L.load_config(None)
+    d = cfg["design"]
+    assert abs(d["stroke"] - math.radians(140)) < 1e-15 and abs(d["transmission_min"] - math.radians(30)) < 1e-15
+    assert cfg["linkage"]["L1"] == 0.005 and abs(cfg["plot"]["crank_angles"][1] - math.radians(60)) < 1e-15
+    p.write_text('[design]\nstroke = "2.3 rad"\n')
+    assert L.load_config(str(p))["design"]["stroke"] == 2.3
+
+
+def _field_defaults(schema):
+    return {k: (copy.deepcopy(f.default) if isinstance(f, Field) else _field_defaults(f)) for k, f in schema.items()}
+
+
+def test_all_defaults_written_out_resolve_like_an_empty_config(tmp_path):
+    """Every schema default written in its config unit (degrees, mm) resolves like an empty config."""
+    import tomli_w
+
+    full = tmp_path / "full.toml"
+    full.write_bytes(tomli_w.dumps(_field_defaults(L.SCHEMA)).encode())
+    empty = tmp_path / "empty.toml"
+    empty.write_text("")
+    a, b = C.load("linkage", full).values, C.load("linkage", empty).values
+    assert a == b
+    # the schema defaults are those of the shipped file (the shipped file changes nothing)
+    assert C.load("linkage", None).values == b
+    assert abs(b["design"]["transmission_min"] - math.radians(30)) < 1e-15
+
+
+def _small_config(tmp_path):
+    p = tmp_path / "small.toml"
+    p.write_text("[design]\nstarts = 2\nouter_iterations = 4\ninner_iterations = 20\nquadrature_nodes = 16\n"
+                 "baseline = false\n[inverse]\nsamples = 64\n"
+                 "[plot]\nmotor_speeds_hz = [20.0]\ncrank_angles = [0.0, 90.0]\n")
+    return p
+
+
+@pytest.mark.slow
+def test_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path, capsys):
+    import json
+    import time
+
+    from flapjax.cli import main
+
+    cfg, out = _small_config(tmp_path), tmp_path / "out"
+    assert main(["linkage", str(cfg), "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    for k in ("problem", "objective", "design", "constraints", "sensitivities", "evaluations", "wall_s", "status",
+              "J_design", "J_design_initial", "min_transmission_deg", "max_transmission_deg", "grashof", "baseline",
+              "local_check", "inverse_kinematics", "provenance"):
+        assert k in s, k
+    assert s["status"] == "ok" and s["J_design"] < s["J_design_initial"] and s["grashof"] == "crank-rocker"
+    assert abs(s["stroke_deg"] - 140) < 1e-6 and s["min_transmission_deg"] >= 30 - 1e-7
+    assert set(s["design"]) == {"L2/L1", "L4/L1"} and "stroke" in s["sensitivities"]
+    for f in ("motor_profile.csv", "kinematics.csv", "starts.csv", "README.txt", "fig3_phidot_vs_phi.png",
+              "mechanism.png", "optimisation_history.png", "motor_profile.png", "phi_G_vs_beta.png"):
+        assert (out / f).exists(), f
+    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    capsys.readouterr()
+    t0 = time.perf_counter()
+    assert main(["linkage", str(cfg), "--out", str(out)]) == 2
+    assert time.perf_counter() - t0 < 10
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--overwrite" in err[0]
+    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
+    assert main(["linkage", str(cfg), "--out", str(out), "--overwrite", "--no-plots"]) == 0
+    assert (out / "summary.json").stat().st_mtime_ns > before["summary.json"]
+
+
+def test_experiment_uses_only_public_api():
+    from pathlib import Path
+
+    src = (Path(__file__).resolve().parents[2] / "experiments" / "linkage_design.py").read_text()
+    assert "flapjax.commands" not in src
+    assert not re.search(r"(from flapjax[\w.]* import [^\n]*\b_[a-z]|\b[LOC]\._[a-z]|flapjax\.[\w.]*\._)", src)

@@ -1,0 +1,263 @@
+"""The linkage study: analysis of the configured linkage, its link-length design, the motor profile.
+
+config -> :class:`LinkageDesign` -> :func:`flapjax.optimize.solve` (+ Nelder-Mead baseline,
+local check) -> inverse kinematics of split-cycle wing kinematics -> :class:`flapjax.study.Study`
+(summary.json, CSVs, Figs. 1 and 3 of Vejdani et al. 2022 and the motor profile).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+
+import jax.numpy as jnp
+import numpy as np
+
+from ..config import resolve
+from ..optimize import nelder_mead, optimality_check, solve, start_points
+from ..status import Status, count_status
+from ..study import Study
+from ._config import design_problem, initial_linkage
+from ._design import complete_starts, solver_options
+from ._inverse import forward_check, inverse_kinematics, split_cycle_profile
+from ._kinematics import (grashof, rocker_angle, stroke, transmission, transmission_angle,
+                          transmission_angle_range, transmission_eq2, wing_angle)
+
+__all__ = ["run"]
+
+TITLE = "flapjax linkage: four-bar linkage design (Vejdani et al. 2022, Sec. 2)"
+README = {
+    "summary.json": "optimised link lengths (m), J_design before/after, the standard design keys (problem, "
+                    "objective, design, constraints, envelope sensitivities, evaluations, wall_s, status), the "
+                    "Nelder-Mead baseline, per-start results, the local check, the motor profile summary, provenance",
+    "motor_profile.csv": "motor angle, speed, acceleration and torques over one wingbeat (inverse kinematics), "
+                         "with a per-sample status",
+    "kinematics.csv": "wing angle, transmission G and transmission angle of the optimised linkage vs crank angle",
+    "starts.csv": "every multi-start: starting link ratios, final J_design, status, feasibility, KKT polish",
+    "*.png": "Fig. 3 (phi_dot vs phi), phi/G vs beta, mechanism drawings, optimisation history, motor profile",
+}
+
+
+def run(config=None) -> Study:
+    """Analyse the configured linkage, design its link lengths and derive the motor profile.
+
+    Arguments:
+        config: a :class:`~flapjax.config.Config`, a TOML path, a dict of overrides or
+            ``None`` (the shipped configs/linkage.toml).
+
+    Returns:
+        A :class:`~flapjax.study.Study`; ``data`` holds the problem, the
+        :class:`~flapjax.optimize.Result`, the baseline, the linkages and the motor profile.
+    """
+    cfg = resolve("linkage", config)
+    v = cfg.values
+    d, inv = v["design"], v["inverse"]
+    lk0 = initial_linkage(v)
+    prob = design_problem(v)
+    J0 = prob.j_ref  # J_design of the initial linkage (rad^3), the objective scale
+    opts = solver_options(d["starts"], d["seed"], d["outer_iterations"], d["inner_iterations"])
+    u0 = start_points(prob, opts)
+    res = solve(prob, opts, u_starts=u0)
+    lk = prob.linkage(jnp.asarray(res.info["ratios"]))
+    base = nelder_mead(prob, u0, max_evaluations=d["baseline_maxfev"]) if d["baseline"] else None
+    check = optimality_check(prob, res)
+
+    T = 1.0 / inv["frequency"]
+    fr = np.asarray(inv["segments"], float)
+    tseg = tuple(T * fr / fr.sum())
+    t = jnp.linspace(0.0, T, inv["samples"])
+    st = stroke(lk)
+    phi, pd, pdd, ds = split_cycle_profile(t, tseg, st.stroke)
+    mp = inverse_kinematics(lk, phi, pd, pdd, ds, wing_inertia=inv["wing_inertia"], aero_damping=inv["aero_damping"],
+                            rotor_inertia=inv["rotor_inertia"])
+    fwd = forward_check(lk, tseg, st.stroke)
+    ik_status = Status(int(jnp.max(mp.status))).name.lower()
+    status = res.status if res.status != "ok" else ("ok" if ik_status == "ok" else f"motor_profile_{ik_status}")
+
+    mlo, mhi = transmission_angle_range(lk)
+    j_ref = prob.j_ref
+    J = res.objective * j_ref
+    summary = {
+        "problem": {"kind": "linkage", "variables": list(prob.variables), "completed": prob.completed,
+                    "inequalities": list(prob.inequality_names), "equalities": list(prob.equality_names),
+                    "objective": "J_design (minimise), rad^3", "j_ref": j_ref},
+        **res.summary(),
+        "objective": J, "objective_initial": J0, "objective_normalised": res.objective,
+        "sensitivities": {k: s * j_ref for k, s in res.sensitivities.items()},
+        "status": status, "design_status": res.status,
+        "L1": float(lk.L1), "L2": float(lk.L2), "L3": float(lk.L3), "L4": float(lk.L4),
+        "gear_ratio": float(lk.gear_ratio), "stroke_deg": math.degrees(float(st.stroke)),
+        "J_design_initial": J0, "J_design": J,
+        "min_transmission_deg": math.degrees(float(mlo)), "max_transmission_deg": math.degrees(float(mhi)),
+        "grashof": grashof(lk),
+        "violation": max([0.0] + [abs(c["value"]) if c.get("kind") == "equality" else max(c["value"], 0.0)
+                                  for c in res.constraints.values() if "kind" in c]),
+        "J_per_start": [None if s["objective"] is None else s["objective"] * j_ref for s in res.starts],
+        "status_per_start": [s["status"] for s in res.starts],
+        "baseline": _baseline_summary(base, j_ref),
+        "local_check": check,
+        "downstroke_fraction": float(st.downstroke_fraction),
+        "units": {"L": "m", "J_design": "rad^3 (wing coordinates, beta_dot = 1 rad/s)", "wall_s": "s",
+                  "sensitivities": "dJ_design*/d(parameter), rad^3 per SI unit of the parameter"},
+        "inverse_kinematics": {
+            "frequency_hz": inv["frequency"],
+            "max_motor_speed_rpm": float(jnp.max(mp.beta_dot)) * 60 / (2 * math.pi),
+            "min_motor_speed_rpm": float(jnp.min(mp.beta_dot)) * 60 / (2 * math.pi),
+            "max_motor_torque_Nm": float(jnp.max(jnp.abs(mp.motor_torque))),
+            "forward_check_rel_error": fwd["rel_error"], "status": ik_status},
+        "status_counts": {"motor_profile_samples": count_status(mp.status), "best_design": res.status,
+                          "motor_profile": ik_status},
+    }
+    beta = jnp.linspace(0.0, 2 * jnp.pi, 721)
+    X0 = np.concatenate([np.asarray(complete_starts(prob, u0[i:i + 1])) for i in range(len(u0))])  # one shape: info()'s
+    tables = {
+        "motor_profile.csv": {"t_s": t, "phi_rad": phi, "phi_dot_rad_s": pd, "beta_rad": mp.beta,
+                              "beta_dot_rad_s": mp.beta_dot, "beta_ddot_rad_s2": mp.beta_ddot,
+                              "wing_torque_Nm": mp.wing_torque, "motor_torque_Nm": mp.motor_torque, "status": mp.status},
+        "kinematics.csv": {"beta_rad": beta, "phi_wing_rad": wing_angle(lk, beta), "G": transmission(lk, beta),
+                           "G_eq2": transmission_eq2(lk, beta), "transmission_angle_rad": transmission_angle(lk, beta)},
+        "starts.csv": {"start": np.arange(len(X0)), "x0_L2_L1": X0[:, 0], "x0_L3_L1": X0[:, 1], "x0_L4_L1": X0[:, 2],
+                       "x0_gear_ratio": X0[:, 3],
+                       "J_design": [np.nan if s["objective"] is None else s["objective"] * j_ref for s in res.starts],
+                       "feasible": [int(s["feasible"]) for s in res.starts],
+                       "polished": [int(s["polished"]) for s in res.starts],
+                       "status": [int(Status[s["status"].upper()]) for s in res.starts]},
+    }
+    figures = {
+        "fig3_phidot_vs_phi.png": functools.partial(_fig3, (lk0, lk), (J0, J), v["plot"]["motor_speeds_hz"]),
+        "phi_G_vs_beta.png": functools.partial(_phi_g, lk0, lk),
+        "mechanism.png": functools.partial(_mechanism, lk, v["plot"]["crank_angles"]),
+        "optimisation_history.png": functools.partial(_history, res, base, j_ref),
+        "motor_profile.png": functools.partial(_motor, t, pd, mp),
+    }
+    headline = (f"J_design {J0:.6g} -> {J:.6g} (stroke {summary['stroke_deg']:.4f} deg, status {status})")
+    return Study("linkage", TITLE, summary, cfg, status=status, headline=headline, tables=tables, figures=figures,
+                 readme=README, exempt=("J_per_start", "baseline", "local_check", "starts"),
+                 data={"problem": prob, "result": res, "baseline": base, "initial": lk0, "linkage": lk,
+                       "motor_profile": mp, "local_check": check})
+
+
+def _baseline_summary(base, j_ref):
+    if base is None:
+        return None
+    return {"J_design": base["objective"] * j_ref, "evaluations": base["evaluations"], "wall_s": base["wall_s"],
+            "violation": base["violation"], "design": base["design"],
+            "J_per_start": [s["objective"] * j_ref for s in base["per_start"]],
+            "evaluations_per_start": [s["evaluations"] for s in base["per_start"]],
+            "method": "scipy Nelder-Mead from the same starts on the same reduced problem (stroke equality "
+                      "eliminated, sine-transformed box), exact penalty 100 on the constraints"}
+
+
+def _fig3(linkages, Js, speeds, path):
+    import matplotlib.pyplot as plt
+
+    beta = jnp.linspace(0.0, 2 * jnp.pi, 721)
+    fig, axs = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for ax, lk_, J_, name in zip(axs, linkages, Js, ("initial", "optimised")):
+        ph = np.degrees(np.asarray(wing_angle(lk_, beta)))
+        G = np.asarray(lk_.gear_ratio * transmission(lk_, beta))
+        for f in speeds:
+            ax.plot(ph, np.degrees(G * 2 * np.pi * f), label=f"beta_dot = {f:g} rev/s")
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_xlabel("wing angle phi (deg)")
+        ax.set_title(f"{name}: J_design = {J_:.4g}")
+    axs[0].set_ylabel("wing velocity phi_dot (deg/s)")
+    axs[1].legend(fontsize=8)
+    fig.suptitle("Wing velocity vs wing angle (cf. Vejdani et al. Fig. 3)")
+    _save(fig, path)
+
+
+def _phi_g(lk0, lk, path):
+    import matplotlib.pyplot as plt
+
+    beta = jnp.linspace(0.0, 2 * jnp.pi, 721)
+    fig, axs = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for lk_, name in [(lk0, "initial"), (lk, "optimised")]:
+        axs[0].plot(np.degrees(beta), np.degrees(np.asarray(wing_angle(lk_, beta))), label=name)
+        axs[1].plot(np.degrees(beta), np.asarray(lk_.gear_ratio * transmission(lk_, beta)), label=name)
+    st = stroke(lk)
+    for ax in axs:
+        ax.axvspan(np.degrees(float(st.beta_lo)), np.degrees(float(st.beta_hi)), color="0.9", label="downstroke (opt.)")
+    axs[0].set_ylabel("wing angle phi (deg)")
+    axs[1].set_ylabel("G = d phi / d beta (wing)")
+    axs[1].set_xlabel("crank angle beta (deg)")
+    axs[0].legend(fontsize=8)
+    fig.suptitle("Eq. (1) and the transmission of eq. (2)")
+    _save(fig, path)
+
+
+def _mechanism(lk, angles, path):
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(1, len(angles), figsize=(2.4 * len(angles), 3.2))
+    axs = np.atleast_1d(axs)
+    s = 1e3  # mm
+    L1, L3, L4 = float(lk.L1), float(lk.L3), float(lk.L4)
+    th = np.linspace(0, 2 * np.pi, 200)
+    pr = np.asarray(rocker_angle(lk, jnp.asarray(th)))
+    for ax, b in zip(axs, angles):
+        C = np.array([np.cos(b), np.sin(b)]) * L1
+        R = np.array([0.0, L4])
+        p = float(rocker_angle(lk, jnp.asarray(b)))
+        D = R + L3 * np.array([np.cos(p), np.sin(p)])
+        ax.plot(*(s * np.array([[0, 0], C]).T), "r-", lw=3, label="crank L1")
+        ax.plot(*(s * np.array([C, D]).T), "b-", lw=2, label="coupler L2")
+        ax.plot(*(s * np.array([R, D]).T), "g-", lw=3, label="rocker L3")
+        ax.plot(*(s * np.array([[0, 0], R]).T), "k--", lw=1, label="ground L4")
+        ax.plot(*(s * np.array([[0, 0], R]).T), "ko")
+        ax.plot(s * L1 * np.cos(th), s * L1 * np.sin(th), ":", color="0.6", lw=0.8)
+        ax.plot(s * L3 * np.cos(pr), s * (L4 + L3 * np.sin(pr)), ":", color="g", lw=0.8)
+        span = (L1 + L3) * 1.15
+        ax.set_xlim(-s * span, s * span)
+        ax.set_ylim(-s * L1 * 1.3, s * (L4 + L3 * 1.15))
+        ax.set_aspect("equal")
+        ax.set_title(f"beta = {np.degrees(b):.0f} deg", fontsize=9)
+        ax.tick_params(labelsize=7)
+    axs[0].legend(fontsize=6, loc="lower left")
+    axs[0].set_ylabel("mm")
+    fig.suptitle("Optimised four-bar linkage (cf. Vejdani et al. Fig. 1)")
+    _save(fig, path)
+
+
+def _history(res, base, j_ref, path):
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    per = res.evaluations / max(len(res.starts), 1)
+    F = [s["objective"] * j_ref for s in res.starts if s["objective"] is not None]
+    ax.semilogy([per] * len(F), F, "o", color="C0", alpha=0.6,
+                label="L-BFGS + aug. Lagrangian: final J of each start (mean evaluations per start)")
+    if base is not None:
+        h = np.asarray(base["history"]) * j_ref
+        ax.semilogy(np.arange(1, h.size + 1), h, "-", color="C2", label="Nelder-Mead (best start, best merit)")
+    ax.axhline(res.objective * j_ref, color="k", lw=0.6, ls=":", label="gradient optimum")
+    ax.set_xscale("log")
+    ax.set_xlabel("objective evaluations (log scale)")
+    ax.set_ylabel("J_design (rad^3)")
+    ax.legend(fontsize=8)
+    ax.set_title("Design optimisation: evaluations to the optimum")
+    _save(fig, path)
+
+
+def _motor(t, pd, mp, path):
+    import matplotlib.pyplot as plt
+
+    fig, axs = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
+    tm = 1e3 * np.asarray(t)
+    axs[0].plot(tm, np.degrees(np.asarray(pd)))
+    axs[0].set_ylabel("phi_dot (deg/s)")
+    axs[1].plot(tm, np.asarray(mp.beta_dot) * 60 / (2 * np.pi))
+    axs[1].set_ylabel("motor speed (rpm)")
+    axs[2].plot(tm, 1e3 * np.asarray(mp.motor_torque))
+    axs[2].set_ylabel("motor torque (mN m)")
+    axs[2].set_xlabel("t (ms)")
+    fig.suptitle("Motor profile for split-cycle wing kinematics (inverse of eq. (2))")
+    _save(fig, path)
+
+
+def _save(fig, path):
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
