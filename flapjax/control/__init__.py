@@ -1,4 +1,11 @@
-"""Per-wingbeat discrete LQR of the hover model (Vejdani et al. 2022, Sec. 5.2): DARE, weights, closed loop."""
+"""Per-wingbeat discrete LQR of the hover model (Vejdani et al. 2022, Sec. 5.2).
+
+The chain: the hover limit cycle and its Poincare Jacobians (:mod:`flapjax.hover`) ->
+the reduced, scaled system (:func:`reduction`, :func:`scale_system`) -> the LQR-weight
+design problem on the optimisation core (:class:`LQRWeights`, DARE in :func:`dlqr`) ->
+the nonlinear closed loop (:func:`closed_loop`, :func:`basin`) -> the study
+(:func:`run`, ``flapjax control``).
+"""
 
 from ._lqr import (
     LQRResult,
@@ -11,21 +18,40 @@ from ._lqr import (
     spectral_radius,
 )
 from ._weights import (
-    reduction,
-    reduce_system,
-    scale_system,
-    unscale_gain,
-    weights_from_theta,
+    INFEASIBLE_PENALTY,
+    UNBOUNDED_BOX,
+    LQRWeights,
+    WeightDesign,
+    design_weights,
     lqr_gain,
     lqr_objective,
-    WeightResult,
-    optimise_weights,
-    nelder_mead_baseline,
+    reduce_system,
+    reduction,
+    scale_system,
+    unscale_gain,
+    weight_baseline,
+    weight_options,
+    weight_problem,
+    weights_from_theta,
+)
+from ._closed_loop import (
+    PERTURBATIONS,
+    basin,
     clip_controls,
     closed_loop,
-    recovery_metrics,
+    feedback,
     linear_prediction_error,
-    basin,
-    PERTURBATIONS,
-    INFEASIBLE_PENALTY,
+    random_directions,
+    recovery_metrics,
+    scaled_error,
 )
+from ._config import CONTROL_TABLES, KIND, control_schema, load_config
+from ._study import README_FILES, STATE_NAMES, U_NAMES, limit_cycle, run
+
+__all__ = ["LQRResult", "dare", "dlqr", "riccati_residual", "stein_solve", "smooth_max", "smooth_spectral_radius",
+           "spectral_radius", "INFEASIBLE_PENALTY", "UNBOUNDED_BOX", "LQRWeights", "WeightDesign", "design_weights",
+           "lqr_gain", "lqr_objective", "reduce_system", "reduction", "scale_system", "unscale_gain",
+           "weight_baseline", "weight_options", "weight_problem", "weights_from_theta", "PERTURBATIONS", "basin",
+           "clip_controls", "closed_loop", "feedback", "linear_prediction_error", "random_directions",
+           "recovery_metrics", "scaled_error", "CONTROL_TABLES", "KIND", "control_schema", "load_config",
+           "README_FILES", "STATE_NAMES", "U_NAMES", "limit_cycle", "run"]

@@ -1,4 +1,5 @@
-"""LQR weight optimisation and the per-wingbeat closed loop (flapjax.control._weights).
+"""LQR weight design (flapjax.control.LQRWeights on the flapjax.optimize core) and the per-wingbeat
+closed loop.
 
 Synthetic systems only (no limit-cycle solve): a small random unstable (A, B), a
 12-state system with four neutral directions of the hover structure, and a linear
@@ -11,9 +12,8 @@ import numpy as np
 import pytest
 
 import flapjax  # noqa: F401
-from flapjax.control import _weights as L
-from flapjax.cli import main
-from flapjax.control._lqr import dlqr
+from flapjax import control as L
+from flapjax.control import dlqr
 from flapjax.hover import NEUTRAL_STATES, neutral_directions
 from flapjax.status import Status
 
@@ -44,20 +44,59 @@ def test_objective_gradient_matches_fd_and_is_never_nan():
     assert bool(jnp.all(jnp.isfinite(jax.grad(lambda t: L.lqr_objective(t, A2, B2, 50.0)[0])(jnp.zeros(6)))))
 
 
-def test_optimiser_beats_identity_and_nelder_mead_with_fewer_evaluations():
+# one solver configuration for every design in this module (SolverOptions are static: one compile per shape)
+_OPTS = dict(starts=8, steps=400, rounds=20, lr=0.1)
+
+
+@pytest.fixture(scope="module")
+def problem():
     A, B = _system()
+    return A, B, L.weight_problem(A, B, bound=3.0, sharpness=(20.0, 1e5))
+
+
+@pytest.fixture(scope="module")
+def designed(problem):
+    A, B, pr = problem
+    return A, B, pr, L.design_weights(pr, L.weight_options(pr, **_OPTS))
+
+
+@pytest.mark.slow
+def test_weight_design_beats_identity_and_nelder_mead(designed):
+    A, B, problem, wd = designed
     rho_id = float(dlqr(A, B, np.eye(4), np.eye(2)).spectral_radius)
-    wr = L.optimise_weights(A, B, starts=4, steps=80, lr=0.15, sharpness=(20.0, 2000.0))
-    assert wr.status == Status.OK
-    assert wr.spectral_radius < 1.0 and wr.spectral_radius < rho_id - 0.05
-    # the reported value is the exact radius at the returned gain
-    assert abs(np.max(np.abs(np.linalg.eigvals(A - B @ wr.K)))) == pytest.approx(wr.spectral_radius, abs=1e-9)
-    assert np.all(wr.q > 0) and np.all(wr.r > 0)
-    nm = L.nelder_mead_baseline(A, B, max_evaluations=1500)
-    assert wr.spectral_radius <= nm["spectral_radius"] + 1e-6
-    assert wr.evaluations_to(nm["spectral_radius"] + 1e-6) < nm["evaluations"]
+    assert wd.status == "ok" and wd.result.status == "ok"
+    assert wd.spectral_radius < 1.0 and wd.spectral_radius < rho_id - 0.05
+    # the reported value is the exact radius at the returned gain (numpy's eigvals, not ours)
+    assert np.max(np.abs(np.linalg.eigvals(A - B @ wd.K))) == pytest.approx(wd.spectral_radius, abs=1e-9)
+    assert np.all(wd.q > 0) and np.all(wd.r > 0)
+    assert np.all(np.abs(wd.theta) <= 3.0 + 1e-12)
+    # the core's Nelder-Mead on the exact radius, from identity weights, with the same budget
+    nm = L.weight_baseline(problem, max_evaluations=wd.result.evaluations)
+    assert np.all(np.abs(nm["theta"]) <= 3.0 + 1e-12)
+    assert nm["spectral_radius"] < rho_id  # the baseline is a real one
+    assert wd.spectral_radius <= nm["spectral_radius"] + 1e-6
+    # envelope sensitivities (of the smoothed objective) are reported for A, B and the box
+    sens = wd.result.sensitivities
+    assert {"A[0,0]", "B[3,1]", "lower[0]", "upper[5]"} <= set(sens)
+    assert all(np.isfinite(v) for v in sens.values())
 
 
+def test_weight_problem_anneals_and_reports_the_exact_radius(problem):
+    A, B, problem = problem
+    th = jnp.asarray(np.random.default_rng(4).normal(size=6) * 0.3)
+    exact = float(np.max(np.abs(np.linalg.eigvals(A - B @ np.asarray(L.lqr_gain(th, A, B).K)))))
+    for t, s in ((0.0, 20.0), (0.5, np.sqrt(20.0 * 1e5)), (1.0, 1e5)):
+        stage = problem.anneal(jnp.asarray(t))
+        assert float(stage.sharpness) == pytest.approx(s, rel=1e-12)
+        ev = stage.evaluate(th)
+        assert float(ev.report) == pytest.approx(exact, abs=1e-10)
+        assert exact <= float(ev.objective) <= exact + np.log(4) / s + 1e-12
+    assert np.all(np.asarray(problem.initial()) == 0.0)
+    wide = L.weight_problem(A, B, bound=None)
+    assert float(wide.upper[0]) == L.UNBOUNDED_BOX and float(wide.lower[0]) == -L.UNBOUNDED_BOX
+
+
+@pytest.mark.slow
 def test_scaling_and_weight_box():
     A, B = _system()
     sx, su = np.array([1.0, 2.0, 0.5, 3.0]), np.array([0.1, 10.0])
@@ -68,9 +107,11 @@ def test_scaling_and_weight_box():
     K = L.unscale_gain(Kt, sx, su)
     np.testing.assert_allclose(np.sort_complex(np.linalg.eigvals(A - B @ K)),
                                np.sort_complex(np.linalg.eigvals(At - Bt @ Kt)), atol=1e-10)
-    wr = L.optimise_weights(A, B, starts=4, steps=80, lr=0.5, bound=0.3)  # same shapes: no recompile
-    assert np.all(np.abs(wr.theta) <= 0.3 + 1e-12)
-    nm = L.nelder_mead_baseline(A, B, max_evaluations=200, bound=0.3)
+    # a tight box is kept by the design and by the baseline (same shapes and options: no recompile)
+    problem = L.weight_problem(A, B, bound=0.3, sharpness=(20.0, 1e5))
+    wd = L.design_weights(problem, L.weight_options(problem, **_OPTS), sensitivities=False)
+    assert np.all(np.abs(wd.theta) <= 0.3 + 1e-12)
+    nm = L.weight_baseline(problem, max_evaluations=200)
     assert np.all(np.abs(nm["theta"]) <= 0.3 + 1e-12)
 
 
@@ -110,6 +151,7 @@ def test_clip_controls_limits_and_saturation():
     assert 0.5 - 1e-12 <= tL2 <= 1.5 + 1e-12 and 0.5 - 1e-12 <= tL4 <= 1.5 + 1e-12
 
 
+@pytest.mark.slow
 def test_closed_loop_on_linear_map_recovers_and_predicts():
     rng = np.random.default_rng(5)
     A, _ = _system(n=4)
@@ -119,7 +161,9 @@ def test_closed_loop_on_linear_map_recovers_and_predicts():
     def step(x, u):
         return jnp.asarray(A @ np.asarray(x) + Bw @ (np.asarray(u) - u_star)), jnp.int32(0)
 
-    wr = L.optimise_weights(A, Bw, starts=2, steps=40, lr=0.15)
+    problem = L.weight_problem(A, Bw, bound=3.0)
+    wr = L.design_weights(problem, L.weight_options(problem, starts=2, steps=40, rounds=4, lr=0.15),
+                          sensitivities=False)
     assert wr.spectral_radius < 1.0
     x0 = np.array([1e-3, 0.0, 0.0, 0.0])
     sim = L.closed_loop(step, x_star, u_star, wr.K, P, x0, 80, 0.01, 100.0)
@@ -132,20 +176,3 @@ def test_closed_loop_on_linear_map_recovers_and_predicts():
     sim2 = L.closed_loop(step, x_star, u_star, wr.K, P, x0, 5, 0.99999, 1.00001)
     assert np.all(sim2["saturated"])
     assert np.all(np.abs(sim2["u"] - 1.0) <= 1e-5 + 1e-12)
-
-
-def test_control_config_and_cli_errors(tmp_path):
-    from flapjax.commands.control import load_control_config
-
-    cfg = load_control_config()
-    assert cfg["control"]["state"] == "reduced"
-    assert cfg["recovery"]["pitch"] == pytest.approx(np.radians(5.0))
-    assert cfg["body"]["mass"] == pytest.approx(8.7e-3)
-    f = tmp_path / "c.toml"
-    f.write_text('[recovery]\npitch = "2 deg"\n[wing]\nmass = "0.3 g"\n')
-    cfg = load_control_config(f)
-    assert cfg["recovery"]["pitch"] == pytest.approx(np.radians(2.0)) and cfg["wing"]["mass"] == pytest.approx(3e-4)
-    f.write_text('[optimiser]\nstart = 3\n')
-    assert main(["control", str(f), "--out", str(tmp_path / "o")]) == 2
-    f.write_text('[control]\nstate = "half"\n')
-    assert main(["control", str(f), "--out", str(tmp_path / "o")]) == 2

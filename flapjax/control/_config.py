@@ -1,0 +1,83 @@
+"""The ``control`` config kind: the hover model's tables (``configs/vejdani2022.toml``) plus the
+LQR tables of ``configs/control.toml`` (Vejdani et al. 2022, Secs. 5.2, 6)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ..config import Config, ConfigError, Field, Kind, load
+from ..hover import SCHEMA as HOVER_SCHEMA
+
+__all__ = ["KIND", "CONTROL_TABLES", "control_schema", "load_config"]
+
+# the tables of configs/control.toml that are not hover-model tables
+CONTROL_TABLES = ("control", "optimiser", "recovery", "basin")
+
+_TABLES = {
+    "control": {
+        "state": Field(str, "reduced", choices=("reduced", "full"), doc="LQR state: 8-state quotient or all 12"),
+        "limit_cycle_file": Field(str, "", doc="jacobians.json from `flapjax hover` to reuse; '' = solve"),
+        "scaled": Field(bool, True, doc="weights on non-dimensional states (/ state_scale) and inputs (/ T_ref)"),
+    },
+    "optimiser": {
+        "starts": Field(int, 8, positive=True, doc="multi-start Adam runs (vmapped)"),
+        "steps": Field(int, 200, positive=True, doc="Adam steps per start, over all rounds"),
+        "rounds": Field(int, 10, positive=True, doc="sharpness-annealing rounds (outer rounds of the core)"),
+        "learning_rate": Field(float, 0.1, positive=True, doc="Adam learning rate on log weights"),
+        "sharpness_start": Field(float, 20.0, positive=True, doc="initial smooth-max sharpness"),
+        "sharpness_end": Field(float, 1e5, positive=True, doc="final smooth-max sharpness"),
+        "init_scale": Field(float, 1.0, nonnegative=True, doc="std of random initial log weights"),
+        "seed": Field(int, 0, nonnegative=True, doc="random seed of the starts"),
+        "baseline_max_evaluations": Field(int, 4000, positive=True, doc="Nelder-Mead evaluation budget"),
+        "log_weight_bound": Field(float, 3.0, doc="box |log q_i|, |log r_j| <= this (<= 0: the wide box +-20)"),
+    },
+    "recovery": {
+        "wingbeats": Field(int, 50, positive=True, doc="closed-loop wingbeats per perturbation"),
+        "segment_min": Field(float, 0.5, positive=True, max=1.0, doc="segment lower limit / reference"),
+        "segment_max": Field(float, 1.5, min=1.0, doc="segment upper limit / reference"),
+        "pitch": Field(float, 5.0, unit="deg", si="rad", doc="nose-down pitch perturbation"),
+        "roll": Field(float, 5.0, unit="deg", si="rad", doc="roll perturbation"),
+        "yaw_rate": Field(float, 50.0, unit="deg/s", si="rad/s", doc="yaw-rate perturbation"),
+        "lateral_velocity": Field(float, 0.05, unit="m/s", doc="lateral velocity perturbation"),
+        "vertical_velocity": Field(float, 0.05, unit="m/s", doc="vertical velocity perturbation"),
+        "forward_velocity": Field(float, 0.05, unit="m/s", doc="forward velocity perturbation"),
+        "linear_check_pitch": Field(float, 0.2, unit="deg", si="rad",
+                                    doc="small pitch for the linear-vs-nonlinear check"),
+    },
+    "basin": {
+        "sizes": Field(list, [0.02, 0.05, 0.1, 0.2, 0.4], positive=True, doc="scaled perturbation sizes"),
+        "samples": Field(int, 16, nonnegative=True, doc="random perturbations per size (0: skip)"),
+        "wingbeats": Field(int, 30, positive=True, doc="closed-loop wingbeats per sample"),
+        "tolerance": Field(float, 0.05, positive=True, doc="recovered: final scaled error < this x initial"),
+        "seed": Field(int, 1, nonnegative=True, doc="random seed"),
+    },
+}
+
+
+def control_schema() -> dict:
+    """The hover model's schema (:data:`flapjax.hover.SCHEMA`) plus the control tables."""
+    schema = dict(HOVER_SCHEMA)
+    schema.update(_TABLES)
+    return schema
+
+
+def _check(values: dict, file) -> None:
+    """The hover model's combination checks, and ``control.limit_cycle_file`` must exist."""
+    from ..config import get_kind
+
+    hover_check = get_kind("hover").check  # body.inertia, limit_cycle.fraction_bounds, ...
+    if hover_check is not None:
+        hover_check(values, file)
+    lc_file = values["control"]["limit_cycle_file"]
+    if lc_file and not Path(lc_file).is_file():
+        raise ConfigError(file, "control.limit_cycle_file", f"no such file: {lc_file}")
+
+
+KIND = Kind("control", control_schema, defaults=("vejdani2022", "control"),
+            tables=CONTROL_TABLES + tuple(HOVER_SCHEMA), check=_check, design=True)
+
+
+def load_config(path=None) -> Config:
+    """The resolved control config: ``path`` over ``configs/control.toml`` over
+    ``configs/vejdani2022.toml``, validated, in SI (:func:`flapjax.config.load`)."""
+    return load("control", path)
