@@ -379,7 +379,7 @@ def kinds() -> dict[str, Kind]:
 
 
 def load(kind: str, path: str | os.PathLike | None = None, overrides: dict | None = None, *,
-         table: dict | None = None) -> Config:
+         table: dict | None = None, source: str = "<dict>") -> Config:
     """The one config loader: shipped defaults, merge, validate, convert to SI, check.
 
     Arguments:
@@ -387,6 +387,7 @@ def load(kind: str, path: str | os.PathLike | None = None, overrides: dict | Non
         path: a user TOML merged over the kind's shipped defaults (``None``: defaults only).
         overrides: a table merged last (e.g. from Python).
         table: a user table given in Python instead of ``path`` (read exactly like a file).
+        source: the name that messages give a ``table``.
 
     Returns:
         A :class:`Config`.
@@ -401,7 +402,7 @@ def load(kind: str, path: str | os.PathLike | None = None, overrides: dict | Non
     if path is not None:
         file = path
     elif table is not None:
-        file = "<dict>"
+        file = str(source)
     if k.prepare is not None:
         raw = k.prepare(raw, user, file)
     else:

@@ -13,7 +13,6 @@ the wing batch, and the peak memory. Used by ``flapjax bench`` and
 from __future__ import annotations
 
 import resource
-import sys
 import time
 
 import equinox as eqx

@@ -20,7 +20,7 @@ import numpy as np
 
 from ._model import Actuator, Gear, Motor, Spring, System, WireSpring, lump
 from ._aero import Aero
-from ..config import Config, ConfigError, Field, Kind, deep_merge, default_config_path, load, load_toml, to_si, validate
+from ..config import Config, ConfigError, Field, Kind, deep_merge, load, to_si
 from ._simulate import SimOptions
 from ._wing import PlanformWing, Wing, stack
 
@@ -274,11 +274,7 @@ _SIM_KEYS = ("method", "harmonics", "quadrature", "model", "cycles", "samples_pe
 def config_from_dict(raw: dict, file: str | os.PathLike = "<config>") -> Config:
     """A ``"sweep"`` :class:`~flapjax.config.Config` from a raw table taken as the user's file
     (merged over the shipped defaults by the kind's rule, validated, checked)."""
-    file = str(file)
-    defaults = load_toml(default_config_path(KIND.defaults[0]))
-    values = validate(_prepare(defaults, raw, file), SCHEMA, file=file)
-    _check(values, file)
-    return Config("sweep", values, file)
+    return load("sweep", table=raw, source=str(file))
 
 
 def problem_from_dict(raw: dict, file: str | os.PathLike = "<config>") -> Problem:

@@ -269,11 +269,7 @@ def load_design_config(path=None) -> DesignConfig:
 def design_config_from_dict(raw: dict, file="<config>") -> DesignConfig:
     """:func:`design_config` of a raw table, taken as the user's file (merged over the shipped
     zhang2017 tables by the actuator kind's rule, validated, checked)."""
-    file = str(file)
-    defaults = C.load_toml(C.default_config_path("zhang2017"))
-    values = C.validate(KIND.prepare(defaults, raw, file), KIND.get_schema(), file=file)
-    KIND.check(values, file)
-    return design_config(C.Config("design", values, file))
+    return design_config(C.load("design", table=raw, source=str(file)))
 
 
 def build_problem(cfg: DesignConfig, *, wing: str | None = None) -> DesignProblem:

@@ -11,7 +11,6 @@ moves with the design, as Zhang & Deng recommend).
 from __future__ import annotations
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 

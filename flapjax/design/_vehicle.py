@@ -20,7 +20,6 @@ import difflib
 from typing import Callable
 
 import equinox as eqx
-import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 

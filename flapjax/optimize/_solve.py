@@ -12,7 +12,7 @@ import numpy as np
 
 from ..status import Status, status_names
 from ._problem import AbstractProblem, stack_problems
-from ._solver import SolverOptions, lagrangian, scaled, solve_starts, one_start, polish
+from ._solver import SolverOptions, lagrangian, one_start, polish, solve_starts
 
 __all__ = ["Result", "solve", "solve_many", "start_points", "objective_scale", "reoptimized_value"]
 
