@@ -1,6 +1,8 @@
 """Hover limit cycle: the full multiple-shooting solve and the figures for the closing note.
 
-Run:  /work/venv/bin/python experiments/hover_limit_cycle.py [--out results/hover_experiment] [--quick]
+Run:  python experiments/hover_limit_cycle.py [--out results/hover_experiment] [--quick] [--objectives]
+
+Public API only (flapjax.hover, flapjax.io).
 
 Measures (printed, and written to OUT/experiment.json):
   * cold limit-cycle solve time (M = 12 shooting segments), periodicity residual,
@@ -10,7 +12,10 @@ Measures (printed, and written to OUT/experiment.json):
   * time-step convergence: limit-cycle map with 12 vs 48 steps per sub-interval;
   * Fig. 7 analogue: OUT/split_cycle_fig7.png (asymmetric four-segment kinematics);
   * pitch-reversal smoothing: mean force and power with a tanh width of 1 % and 3 % of T
-    vs the exact switch.
+    vs the exact switch;
+  * with --objectives: min_power and min_frequency (M = 6) through flapjax.optimize
+    (L-BFGS on the implicit gradient of the shooting solve): optimum, start value,
+    evaluations, compile and run seconds.
 """
 
 from __future__ import annotations
@@ -66,8 +71,7 @@ def model_checks(p: HoverParams) -> dict:
     """Model-level acceptance figures (the tests assert bounds; this prints the values)."""
     from scipy.integrate import solve_ivp
 
-    from flapjax.hover import evaluate, kinetic_energy, mass_matrix, momentum_global, subintervals
-    from flapjax.hover._model import bias_forces
+    from flapjax.hover import bias_forces, evaluate, kinetic_energy, mass_matrix, momentum_global, subintervals
 
     r = {}
     q = jax.random.uniform(jax.random.PRNGKey(0), (32, 8), minval=-1.2, maxval=1.2)
@@ -177,8 +181,11 @@ def main():
         for obj in ("min_power", "min_frequency"):
             t1 = time.perf_counter()
             lo = find_limit_cycle(p, np.array([0.0547, 0.5, 0.5, 0.5, 0.0, 0.0]), k=1, objective=obj)
+            o = lo.optimization or {}
             res[obj] = {"time_s": time.perf_counter() - t1, "status": lo.status, "shape": lo.shape,
-                        "objective_value": lo.objective_value, "periodicity_residual": lo.periodicity_residual}
+                        "objective_value": lo.objective_value, "objective_initial": o.get("objective_initial"),
+                        "evaluations": o.get("evaluations"), "compile_s": o.get("compile_s"),
+                        "run_s": o.get("wall_s"), "periodicity_residual": lo.periodicity_residual}
 
     write_json(out / "experiment.json", res)
     print(json.dumps(flapjax.io.jsonable(res), indent=1))

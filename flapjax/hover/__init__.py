@@ -3,6 +3,11 @@
 8-DoF multibody model by an autodiff Lagrangian, blade-element quasi-steady
 aerodynamics, split-cycle wing kinematics, the Poincare map with its Jacobians,
 and hovering limit cycles by multiple shooting with Floquet multipliers.
+
+Chain: config (:func:`load_config`) -> :class:`HoverParams` (:func:`params_from_config`) ->
+model (:func:`dynamics`) -> Poincare map (:func:`poincare_map`) -> limit cycle
+(:func:`find_limit_cycle`; the optimising objectives are a :class:`LimitCycleProblem` of
+:mod:`flapjax.optimize`) -> study (:func:`run` -> :class:`flapjax.study.Study`).
 """
 
 from ._kinematics import pitch_angle, period, piece_state, segment_times, subintervals, wing_kinematics
@@ -23,24 +28,50 @@ from ._model import (
     segment_lift_drag,
 )
 from ._poincare import (
+    DEFAULT_STEPS,
+    I_MOTOR_WORK,
     N_INTEGRALS,
     evaluate,
     flow,
     poincare_jacobians,
     poincare_map,
+    shooting_segments,
     simulate_cycle,
     state_scale,
     wingbeat,
+    wingbeat_nodes,
     cycle_means,
 )
 from ._limit_cycle import (
     NEUTRAL_STATES,
+    OBJECTIVES,
     SHAPE_NAMES,
     LimitCycle,
+    LimitCycleProblem,
     find_limit_cycle,
     floquet,
+    limit_cycle_options,
+    limit_cycle_problem,
     neutral_directions,
     shape_to_u,
     u_to_shape,
 )
-from ._config import SCHEMA, load_hover_config, params_from_config
+from ._config import KIND, SCHEMA, check_config, load_config, params_from_config
+from ._study import run
+
+__all__ = [
+    # parameters and model (Sec. 3, eq. (3))
+    "HoverParams", "bias_forces", "body_poses", "blade_element", "dynamics", "generalized_aero", "kinetic_energy",
+    "lift_drag_coefficients", "mass_matrix", "momentum_global", "potential_energy", "rotation_zyx",
+    "segment_geometry", "segment_lift_drag",
+    # kinematics (Sec. 5.1)
+    "pitch_angle", "period", "piece_state", "segment_times", "subintervals", "wing_kinematics",
+    # one wingbeat and the Poincare map (Sec. 4, eq. (4))
+    "DEFAULT_STEPS", "I_MOTOR_WORK", "N_INTEGRALS", "evaluate", "flow", "poincare_jacobians", "poincare_map",
+    "shooting_segments", "simulate_cycle", "state_scale", "wingbeat", "wingbeat_nodes", "cycle_means",
+    # limit cycles and Floquet multipliers (Sec. 4)
+    "NEUTRAL_STATES", "OBJECTIVES", "SHAPE_NAMES", "LimitCycle", "LimitCycleProblem", "find_limit_cycle", "floquet",
+    "limit_cycle_options", "limit_cycle_problem", "neutral_directions", "shape_to_u", "u_to_shape",
+    # config and study
+    "KIND", "SCHEMA", "check_config", "load_config", "params_from_config", "run",
+]

@@ -1,13 +1,17 @@
-"""Config schema of the hover model (``configs/vejdani2022.toml``) and its loader."""
+"""Config kind ``hover``: the schema of the hover model (``configs/vejdani2022.toml``), its checks, and
+config -> :class:`HoverParams`.
+
+Every default is written in its key's config unit (``unit``), as a value in a file would be.
+"""
 
 from __future__ import annotations
 
 from pathlib import Path
 
-from ..config import ConfigError, Field, deep_merge, default_config_path, load_toml, validate
+from ..config import Config, ConfigError, Field, Kind, load
 from ._model import HoverParams
 
-__all__ = ["SCHEMA", "load_hover_config", "params_from_config"]
+__all__ = ["SCHEMA", "KIND", "check_config", "load_config", "params_from_config"]
 
 SCHEMA = {
     "body": {
@@ -43,7 +47,8 @@ SCHEMA = {
         "segments_per_interval": Field(int, 1, positive=True, doc="shooting segments per sub-interval (M = 6 k)"),
         "steps": Field(int, 12, positive=True, doc="Tsit5 steps per shooting segment"),
         "max_iterations": Field(int, 40, positive=True, doc="Newton iterations"),
-        "outer_iterations": Field(int, 8, nonnegative=True, doc="projected-gradient iterations"),
+        "outer_iterations": Field(int, 8, nonnegative=True,
+                                  doc="L-BFGS iterations of min_power / min_frequency (flapjax.optimize)"),
     },
     "output": {
         "points_per_interval": Field(int, 40, positive=True, doc="plot samples per kinematic sub-interval"),
@@ -51,25 +56,33 @@ SCHEMA = {
 }
 
 
-def load_hover_config(path: str | Path | None = None) -> dict:
-    """Load ``path`` merged over the shipped ``vejdani2022.toml``, validated, in SI units."""
-    default = default_config_path("vejdani2022")
-    raw = load_toml(default)
-    file = default
-    if path is not None:
-        raw = deep_merge(raw, load_toml(path))
-        file = path
-    cfg = validate(raw, SCHEMA, file=file)
-    if len(cfg["body"]["inertia"]) != 3:
-        raise ConfigError(file, "body.inertia", f"expected 3 values, got {len(cfg['body']['inertia'])}")
-    fb = cfg["limit_cycle"]["fraction_bounds"]
+def check_config(values: dict, file=None) -> None:
+    """Combination checks of a validated hover config (raises :class:`ConfigError`)."""
+    if len(values["body"]["inertia"]) != 3:
+        raise ConfigError(file, "body.inertia", f"expected 3 values, got {len(values['body']['inertia'])}")
+    fb = values["limit_cycle"]["fraction_bounds"]
     if len(fb) != 2 or not fb[0] < fb[1]:
         raise ConfigError(file, "limit_cycle.fraction_bounds", f"expected [low, high] with low < high, got {fb}")
-    return cfg
 
 
-def params_from_config(cfg: dict) -> HoverParams:
-    """Build :class:`HoverParams` from a validated config."""
+KIND = Kind("hover", SCHEMA, defaults=("vejdani2022",), tables=tuple(SCHEMA), check=check_config)
+
+
+def load_config(path: str | Path | None = None) -> Config:
+    """The resolved hover config: ``path`` merged over the shipped ``vejdani2022.toml``, in SI.
+
+    Arguments:
+        path: a user TOML (``None``: the shipped defaults alone).
+
+    Returns:
+        a :class:`flapjax.config.Config` of kind ``"hover"``.
+    """
+    return load("hover", path)
+
+
+def params_from_config(cfg) -> HoverParams:
+    """Build :class:`HoverParams` from a validated config (a :class:`Config` or its values dict)."""
+    cfg = getattr(cfg, "values", cfg)
     b, w, a = cfg["body"], cfg["wing"], cfg["aero"]
     return HoverParams(
         body_mass=b["mass"], body_inertia=tuple(b["inertia"]), wing_length=w["length"], wing_chord=w["chord"],

@@ -18,8 +18,11 @@ solved for (``free``, default T, bd, dbd, dbu: lift, pitch, roll/lateral and yaw
 balance) and two are held (default delta and bu). The objective selects those
 two: ``"feasibility"`` keeps them at their given values; ``"min_frequency"`` and
 ``"min_power"`` minimise 1/T or the cycle-mean mechanical power over them, within
-bounds, by projected gradient descent with implicit derivatives of the inner
-solve.
+bounds, as a :class:`LimitCycleProblem` of the optimisation core
+(:func:`flapjax.optimize.solve`): every evaluation is a full multiple-shooting
+Newton solve (``optimistix.root_find`` with ``ImplicitAdjoint``), so the gradient
+of the objective is the implicit-function-theorem derivative, never an unrolled
+Newton loop.
 """
 
 from __future__ import annotations
@@ -33,17 +36,19 @@ import lineax as lx
 import numpy as np
 import optimistix as optx
 
+from ..optimize import AbstractProblem, Evaluation, SolverOptions, solve
 from ..status import Status
 from ._kinematics import period
 from ._model import HoverParams
-from ._poincare import (DEFAULT_STEPS, I_MOTOR_WORK, N_INTEGRALS, _f64, _segments, _wingbeat_jit, flow,
-                        poincare_jacobians, state_scale)
+from ._poincare import (DEFAULT_STEPS, I_MOTOR_WORK, N_INTEGRALS, flow, poincare_jacobians, shooting_segments,
+                        state_scale, wingbeat_nodes)
 
-__all__ = ["shape_to_u", "u_to_shape", "LimitCycle", "find_limit_cycle", "floquet",
-           "NEUTRAL_STATES", "SHAPE_NAMES", "neutral_directions"]
+__all__ = ["shape_to_u", "u_to_shape", "LimitCycle", "LimitCycleProblem", "find_limit_cycle", "floquet",
+           "limit_cycle_options", "limit_cycle_problem", "NEUTRAL_STATES", "SHAPE_NAMES", "OBJECTIVES", "neutral_directions"]
 
 SHAPE_NAMES = ("T", "delta", "bd", "bu", "dbd", "dbu")
 NEUTRAL_STATES = (0, 1, 2, 5)  # x, y, z, yaw
+OBJECTIVES = ("feasibility", "min_power", "min_frequency")
 
 
 def shape_to_u(s):
@@ -70,7 +75,9 @@ def _free_node_mask():
     return m
 
 
-class _Problem(eqx.Module):
+class _Shooting(eqx.Module):
+    """The multiple-shooting system: unknowns z (scaled nodes and free shape coordinates), residuals."""
+
     p: HoverParams
     k: int = eqx.field(static=True)
     steps: int = eqx.field(static=True)
@@ -79,7 +86,6 @@ class _Problem(eqx.Module):
     def unpack(self, z, s_fixed):
         """z -> (nodes [M, 12] in SI, shape [6])."""
         M = 6 * self.k
-        nf = len(self.free)
         s = s_fixed
         for i, j in enumerate(self.free):
             s = s.at[j].set(z[12 * M - 4 + i])
@@ -88,7 +94,6 @@ class _Problem(eqx.Module):
         node0 = jnp.zeros(12).at[jnp.asarray(np.flatnonzero(_free_node_mask()))].set(z[:8])
         rest = z[8:12 * M - 4].reshape(M - 1, 12)
         nodes = jnp.concatenate([node0[None], rest]) * sc
-        del nf
         return nodes, s
 
     def pack(self, nodes, s):
@@ -100,7 +105,7 @@ class _Problem(eqx.Module):
     def residual(self, z, s_fixed):
         nodes, s = self.unpack(z, s_fixed)
         u = shape_to_u(s)
-        ta, tb, pc = _segments(u, self.k)
+        ta, tb, pc = shooting_segments(u, self.k)
         ends, st = jax.vmap(lambda y, a, b, c: flow(self.p, y, a, b, c, u, steps=self.steps))(nodes, ta, tb, pc)
         target = jnp.concatenate([nodes[1:], nodes[:1]])
         r = (ends - target) / state_scale(self.p, u)
@@ -109,11 +114,19 @@ class _Problem(eqx.Module):
     def mean_power(self, z, s_fixed):
         nodes, s = self.unpack(z, s_fixed)
         u = shape_to_u(s)
-        ta, tb, pc = _segments(u, self.k)
+        ta, tb, pc = shooting_segments(u, self.k)
         y0 = jnp.concatenate([nodes, jnp.zeros((nodes.shape[0], N_INTEGRALS))], axis=1)
         ends, _ = jax.vmap(lambda y, a, b, c: flow(self.p, y, a, b, c, u, steps=self.steps, integrals=True))(
             y0, ta, tb, pc)
         return jnp.sum(ends[:, 12 + I_MOTOR_WORK]) / period(u)
+
+    def objective(self, z, s_fixed, which: str):
+        """The limit-cycle objective at the solution z: mean motor power [W], 1/T [Hz], or 0 (feasibility)."""
+        if which == "min_power":
+            return self.mean_power(z, s_fixed)
+        if which == "min_frequency":
+            return 1.0 / self.unpack(z, s_fixed)[1][0]
+        return jnp.zeros(())
 
 
 @dataclasses.dataclass
@@ -125,7 +138,9 @@ class LimitCycle:
         shape: (T, delta, bd, bu, dbd, dbu); nodes: multiple-shooting states [M, 12];
         periodicity_residual: max |P(x*, u*) - x*| / scale; shooting_residual: max
         scaled distance between the shooting nodes and one pass of P through them; status: a :class:`Status`;
-        iterations: inner solver steps; objective: name; objective_value.
+        iterations: Newton steps of the feasibility solves (start and end); objective: name;
+        objective_value; optimization: for ``min_power`` / ``min_frequency``, the core's
+        report (:meth:`flapjax.optimize.Result.summary` plus ``objective_initial``), else ``None``.
     """
 
     x_star: np.ndarray
@@ -138,35 +153,145 @@ class LimitCycle:
     iterations: int
     objective: str
     objective_value: float
+    optimization: dict | None = None
 
 
-@eqx.filter_jit
-def _solve(prob: _Problem, z0, s_fixed, rtol, atol, max_steps):
-    fn = lambda z, a: prob.residual(z, a)[0]
+def _newton(prob: _Shooting, z0, s_fixed, rtol, atol, max_steps):
+    """Multiple-shooting Newton solve (traceable): (z, converged, steps, integrator status)."""
+    fn = lambda z, a: prob.residual(z, a)[0]  # noqa: E731
     sol = optx.root_find(fn, optx.Newton(rtol=rtol, atol=atol, linear_solver=lx.LU()), z0, args=s_fixed,
                          max_steps=max_steps, throw=False, adjoint=optx.ImplicitAdjoint())
-    return sol.value, sol.result == optx.RESULTS.successful, sol.stats["num_steps"]
+    ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(sol.value))
+    return sol.value, ok, sol.stats["num_steps"], prob.residual(sol.value, s_fixed)[1]
 
 
-@eqx.filter_jit
-def _objective_and_grad(prob: _Problem, z, s_fixed, which: str):
-    """Objective and its total derivative wrt the held shape coordinates (implicit function theorem)."""
-    def J(z_, s_):
-        if which == "min_power":
-            return prob.mean_power(z_, s_)
-        nodes, s = prob.unpack(z_, s_)
-        return 1.0 / s[0]
+_solve = eqx.filter_jit(_newton)
 
-    Jz, Js = jax.jacfwd(J, argnums=(0, 1))(z, s_fixed)
-    Rz, Rs = jax.jacfwd(lambda z_, s_: prob.residual(z_, s_)[0], argnums=(0, 1))(z, s_fixed)
-    lam = jnp.linalg.solve(Rz.T, Jz)
-    return J(z, s_fixed), Js - Rs.T @ lam
+
+class LimitCycleProblem(AbstractProblem):
+    """Limit-cycle objectives as a design problem of :mod:`flapjax.optimize` (Vejdani et al. Sec. 4).
+
+    Variables: the two held shape coordinates (default t_D / T and the upstroke bias)
+    within ``lower``/``upper``. ``evaluate`` solves the multiple-shooting Newton system
+    for the four free coordinates and the nodes from the warm start ``z0`` (differentiated
+    by the implicit function theorem: ``ImplicitAdjoint``), then returns the cycle-mean
+    motor power [W] (``"min_power"``) or the wingbeat frequency 1/T [Hz]
+    (``"min_frequency"``). Status: ``NOT_CONVERGED`` where Newton fails, else the
+    integrator's status. No constraints besides the box.
+
+    Fields:
+        params: :class:`HoverParams` (its array leaves are differentiable parameters).
+        shape0: the full shape (T, delta, bd, bu, dbd, dbu) the held coordinates are set in.
+        z0: the warm start (a solution of the shooting system at ``shape0``).
+        lower, upper: box of the held coordinates.
+    """
+
+    params: HoverParams
+    shape0: jax.Array
+    z0: jax.Array
+    lower: jax.Array
+    upper: jax.Array
+    k: int = eqx.field(static=True)
+    steps: int = eqx.field(static=True)
+    free: tuple = eqx.field(static=True)
+    which: str = eqx.field(static=True)
+    held: tuple = eqx.field(static=True)
+    newton: tuple = eqx.field(static=True)  # (rtol, atol, max_steps)
+
+    @property
+    def variables(self):
+        return tuple(SHAPE_NAMES[i] for i in self.held)
+
+    def full_shape(self, x):
+        """The shape (T, delta, bd, bu, dbd, dbu) of ``shape0`` with the held coordinates set to x."""
+        return self.shape0.at[jnp.asarray(self.held)].set(x)
+
+    def solution(self, x):
+        """(z, converged, Newton steps, integrator status) at the held coordinates x."""
+        return _newton(_Shooting(self.params, self.k, self.steps, self.free), self.z0, self.full_shape(x), *self.newton)
+
+    def value(self, x):
+        """(objective, status) at the held coordinates x: one full shooting solve."""
+        z, ok, _, st = self.solution(x)
+        f = _Shooting(self.params, self.k, self.steps, self.free).objective(z, self.full_shape(x), self.which)
+        return f, jnp.where(ok, st, jnp.int32(Status.NOT_CONVERGED)).astype(jnp.int32)
+
+    def evaluate(self, x) -> Evaluation:
+        f, status = _objective(self, x)
+        return Evaluation(f, jnp.zeros((0,)), jnp.zeros((0,)), status, f)
+
+    def initial(self):
+        return self.shape0[jnp.asarray(self.held)]
+
+
+@jax.custom_vjp
+def _objective(problem: LimitCycleProblem, x):
+    """:meth:`LimitCycleProblem.value`, reverse-differentiable in x.
+
+    The integrator runs in forward mode (``diffrax.ForwardMode``: the shooting Newton needs
+    Jacobians), which reverse mode cannot transpose; with two variables the gradient is
+    two forward-mode directions of the implicit derivative (``ImplicitAdjoint``'s JVP:
+    one linear solve with the shooting Jacobian per direction), handed back as the VJP.
+    The parameters get NaN cotangents: dF/dθ is not available through this objective.
+    """
+    return problem.value(x)
+
+
+def _objective_fwd(problem, x):
+    J, out = jax.jacfwd(lambda x_: (lambda r: (r[0], r))(problem.value(x_)), has_aux=True)(x)
+    return out, (problem, J)
+
+
+def _objective_bwd(res, ct):
+    problem, J = res
+    return jax.tree.map(lambda a: jnp.full_like(a, jnp.nan), problem), ct[0] * J
+
+
+_objective.defvjp(_objective_fwd, _objective_bwd)
+
+
+def limit_cycle_options(iterations: int = 8) -> SolverOptions:
+    """The core's settings for the limit-cycle objectives: one start, one AL round of L-BFGS.
+
+    There are no constraints besides the box (kept exactly by the sine transform), so one
+    outer round is the whole solve; ``iterations`` caps the L-BFGS iterations (each a full
+    shooting solve per line-search trial). No KKT polish (it would need second derivatives
+    through the shooting solve). The best iterate, the start included, is returned.
+    """
+    return SolverOptions(starts=1, inner_solver="lbfgs", outer=1, inner=max(int(iterations), 1), inner_tol=1e-9,
+                         polish=False, track_best=True)
+
+
+def limit_cycle_problem(p: HoverParams, shape0, *, objective: str = "min_power", k: int = 1,
+                        steps: int = DEFAULT_STEPS, free=(0, 2, 4, 5), bounds=((0.35, 0.65), (0.35, 0.65)),
+                        rtol: float = 1e-12, atol: float = 1e-12, max_steps: int = 40):
+    """The :class:`LimitCycleProblem` at ``shape0``, warm-started by a feasibility solve there.
+
+    Arguments: as :func:`find_limit_cycle` (``"feasibility"``: a problem whose objective is 0).
+
+    Returns:
+        ``(problem, converged, Newton steps)`` of the feasibility solve at ``shape0``
+        (``problem.z0`` is its solution; ``problem.initial()`` the held coordinates of ``shape0``).
+    """
+    if objective not in OBJECTIVES:
+        raise ValueError(f"unknown objective {objective!r}")
+    free = tuple(int(i) for i in free)
+    held = tuple(i for i in range(6) if i not in free)
+    prob = _Shooting(p, int(k), int(steps), free)
+    s = jnp.asarray(shape0, dtype=jnp.float64)
+    _, _, nodes, _ = wingbeat_nodes(p, jnp.zeros(12), shape_to_u(s), steps, k)
+    newton = (float(rtol), float(atol), int(max_steps))
+    z, ok, nit, _ = _solve(prob, prob.pack(nodes, s), s, *newton)
+    lp = LimitCycleProblem(params=p, shape0=s, z0=z, lower=jnp.asarray([b[0] for b in bounds], jnp.float64),
+                           upper=jnp.asarray([b[1] for b in bounds], jnp.float64), k=int(k), steps=int(steps),
+                           free=free, which=objective, held=held, newton=newton)
+    return lp, bool(ok), int(nit)
 
 
 def find_limit_cycle(p: HoverParams, shape0, *, objective: str = "feasibility", k: int = 1,
                      steps: int = DEFAULT_STEPS, free=(0, 2, 4, 5), bounds=((0.35, 0.65), (0.35, 0.65)),
-                     rtol: float = 1e-12, atol: float = 1e-12, max_steps: int = 40, outer_iters: int = 8,
-                     callback=None) -> LimitCycle:
+                     rtol: float = 1e-12, atol: float = 1e-12, max_steps: int = 40,
+                     outer_iters: int = 8) -> LimitCycle:
     """Find a hovering limit cycle by multiple shooting (Vejdani et al. Sec. 4).
 
     Arguments:
@@ -176,61 +301,39 @@ def find_limit_cycle(p: HoverParams, shape0, *, objective: str = "feasibility", 
         steps: Tsit5 steps per shooting segment.
         free: indices of the four shape coordinates solved for.
         bounds: box for the two held coordinates when optimising.
-        callback: called with (iteration, objective value) in the outer loop.
+        rtol, atol, max_steps: the Newton solve.
+        outer_iters: L-BFGS iterations of the optimising objectives (:func:`limit_cycle_options`).
 
     Returns:
         a :class:`LimitCycle`.
     """
-    if objective not in ("feasibility", "min_power", "min_frequency"):
+    if objective not in OBJECTIVES:
         raise ValueError(f"unknown objective {objective!r}")
-    free = tuple(int(i) for i in free)
-    held = [i for i in range(6) if i not in free]
-    prob = _Problem(p, k, steps, free)
-    s = jnp.asarray(shape0, dtype=jnp.float64)
-    _, _, nodes, _ = _wingbeat_jit(p, jnp.zeros(12), _f64(shape_to_u(s)), int(steps), int(k))
-    z = prob.pack(nodes, s)
-    z, ok, nit = _solve(prob, z, s, rtol, atol, max_steps)
-    iters = int(nit)
-    value = float("nan")
-    if objective != "feasibility" and bool(ok):
-        lo = jnp.array([b[0] for b in bounds])
-        hi = jnp.array([b[1] for b in bounds])
-        J, g = _objective_and_grad(prob, z, s, objective)
-        step = 0.02
-        for it in range(outer_iters):
-            gh = g[jnp.asarray(held)]
-            if float(jnp.max(jnp.abs(gh))) == 0.0:
-                break
-            d = -gh / jnp.max(jnp.abs(gh)) * step
-            trial_h = jnp.clip(s[jnp.asarray(held)] + d, lo, hi)
-            if float(jnp.max(jnp.abs(trial_h - s[jnp.asarray(held)]))) < 1e-6:
-                break
-            s_try = s.at[jnp.asarray(held)].set(trial_h)
-            z_try, ok_t, nit_t = _solve(prob, z, s_try, rtol, atol, max_steps)
-            iters += int(nit_t)
-            if not bool(ok_t):
-                step *= 0.5
-                continue
-            J_try, g_try = _objective_and_grad(prob, z_try, s_try, objective)
-            if float(J_try) < float(J):
-                s, z, J, g, ok = s_try, z_try, J_try, g_try, ok_t
-            else:
-                step *= 0.5
-            if callback is not None:
-                callback(it, float(J))
-        value = float(J)
+    lp, ok, iters = limit_cycle_problem(p, shape0, objective=objective, k=k, steps=steps, free=free, bounds=bounds,
+                                        rtol=rtol, atol=atol, max_steps=max_steps)
+    prob = _Shooting(p, lp.k, lp.steps, lp.free)
+    z, s = lp.z0, lp.shape0
+    value, report = (0.0 if objective == "feasibility" else float("nan")), None
+    if objective != "feasibility" and ok:
+        res = solve(lp, limit_cycle_options(outer_iters), sensitivities=False)
+        report = res.summary()
+        if res.status == "ok":
+            s = lp.full_shape(jnp.asarray(res.x))
+            z, ok, nit, _ = _solve(prob, z, s, *lp.newton)
+            ok, iters = bool(ok), iters + int(nit)
+        value = float(res.objective) if res.status == "ok" else float("nan")
     nodes, s_full = prob.unpack(z, s)
     u = shape_to_u(s_full)
-    x1, _, beat_nodes, st = _wingbeat_jit(p, _f64(nodes[0]), _f64(u), int(steps), int(k))
+    x1, _, beat_nodes, st = wingbeat_nodes(p, nodes[0], u, steps, k)
     per = float(jnp.max(jnp.abs((x1 - nodes[0]) / state_scale(p, u))))
     # single-shooting pass through the same segments: its nodes vs the shooting nodes
     shoot = float(jnp.max(jnp.abs((beat_nodes - nodes) / state_scale(p, u))))
     status = Status.OK if (bool(ok) and int(st) == 0 and per <= 1e-9) else (
         Status.MAX_STEPS if int(st) != 0 else Status.NOT_CONVERGED)
-    if objective == "feasibility":
-        value = 0.0
+    if report is not None and report["status"] != "ok" and status == Status.OK:
+        status = Status.NOT_CONVERGED
     return LimitCycle(np.asarray(nodes[0]), np.asarray(u), np.asarray(s_full), np.asarray(nodes), per,
-                      max(shoot, per), int(status), iters, objective, value)
+                      max(shoot, per), int(status), iters, objective, value, report)
 
 
 def neutral_directions(x_star):

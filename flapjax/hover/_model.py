@@ -26,6 +26,8 @@ automatic differentiation of the Lagrangian (nothing is expanded by hand).
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -48,11 +50,9 @@ __all__ = [
     "dynamics",
 ]
 
+# field converter: strongly typed float64 (a weak type would be a separate compile-cache entry)
+_FLOAT64 = functools.partial(jnp.asarray, dtype=jnp.float64)
 CL_MAX = 1.75  # Vejdani et al. Sec. 3.1: C_l = 1.75 sin 2a, C_d = 1.75 (1 - cos 2a)
-
-
-def _f64(x):
-    return jnp.asarray(x, dtype=jnp.float64)
 
 
 class HoverParams(eqx.Module):
@@ -74,17 +74,17 @@ class HoverParams(eqx.Module):
             integration boundary and needs no smoothing).
     """
 
-    body_mass: Float[Array, ""] = eqx.field(converter=_f64, default=8.7e-3)
-    body_inertia: Float[Array, "3"] = eqx.field(converter=_f64, default=(20e-6, 5e-6, 20e-6))
-    wing_length: Float[Array, ""] = eqx.field(converter=_f64, default=0.075)
-    wing_chord: Float[Array, ""] = eqx.field(converter=_f64, default=0.030)
-    wing_mass: Float[Array, ""] = eqx.field(converter=_f64, default=0.2e-3)
-    hinge_offset: Float[Array, ""] = eqx.field(converter=_f64, default=0.005)
-    hinge_height: Float[Array, ""] = eqx.field(converter=_f64, default=0.010)
-    stroke_amplitude: Float[Array, ""] = eqx.field(converter=_f64, default=70.0 * jnp.pi / 180.0)
-    wing_pitch: Float[Array, ""] = eqx.field(converter=_f64, default=jnp.pi / 4)
-    air_density: Float[Array, ""] = eqx.field(converter=_f64, default=1.2)
-    gravity: Float[Array, ""] = eqx.field(converter=_f64, default=9.81)
+    body_mass: Float[Array, ""] = eqx.field(converter=_FLOAT64, default=8.7e-3)
+    body_inertia: Float[Array, "3"] = eqx.field(converter=_FLOAT64, default=(20e-6, 5e-6, 20e-6))
+    wing_length: Float[Array, ""] = eqx.field(converter=_FLOAT64, default=0.075)
+    wing_chord: Float[Array, ""] = eqx.field(converter=_FLOAT64, default=0.030)
+    wing_mass: Float[Array, ""] = eqx.field(converter=_FLOAT64, default=0.2e-3)
+    hinge_offset: Float[Array, ""] = eqx.field(converter=_FLOAT64, default=0.005)
+    hinge_height: Float[Array, ""] = eqx.field(converter=_FLOAT64, default=0.010)
+    stroke_amplitude: Float[Array, ""] = eqx.field(converter=_FLOAT64, default=70.0 * jnp.pi / 180.0)
+    wing_pitch: Float[Array, ""] = eqx.field(converter=_FLOAT64, default=jnp.pi / 4)
+    air_density: Float[Array, ""] = eqx.field(converter=_FLOAT64, default=1.2)
+    gravity: Float[Array, ""] = eqx.field(converter=_FLOAT64, default=9.81)
     n_segments: int = eqx.field(static=True, default=10)
     pitch_smoothing: float = eqx.field(static=True, default=0.0)
 

@@ -23,12 +23,16 @@ from ._model import HoverParams, dynamics
 
 __all__ = [
     "N_INTEGRALS",
+    "I_MOTOR_WORK",
+    "DEFAULT_STEPS",
     "evaluate",
     "flow",
     "wingbeat",
     "cycle_means",
     "poincare_map",
     "poincare_jacobians",
+    "shooting_segments",
+    "wingbeat_nodes",
     "simulate_cycle",
     "state_scale",
 ]
@@ -104,7 +108,7 @@ def flow(p: HoverParams, y0, ta, tb, pieces, u, *, steps: int = DEFAULT_STEPS, i
     return ys, st
 
 
-def _segments(u, k: int):
+def shooting_segments(u, k: int):
     """Shooting segments: each kinematic sub-interval cut into k equal parts (6 k in all).
 
     Returns:
@@ -129,7 +133,7 @@ def wingbeat(p: HoverParams, x, u, *, steps: int = DEFAULT_STEPS, k: int = 1):
         the aerodynamic forces [J]),
         states at the 6 k segment starts [6k, 12], status).
     """
-    ta, tb, pc = _segments(u, k)
+    ta, tb, pc = shooting_segments(u, k)
     y0 = jnp.concatenate([x, jnp.zeros(N_INTEGRALS)])
 
     def step(carry, inp):
@@ -151,9 +155,13 @@ _wingbeat_counted = eqx.debug.assert_max_traces(_wingbeat_positional, max_traces
 _wingbeat_jit = eqx.filter_jit(_wingbeat_counted)  # always call positionally: (p, x, u, steps, k)
 
 
-def _f64(a):
-    """Strongly typed float64 array: weak types would be a separate compile cache entry."""
-    return jnp.asarray(a, dtype=jnp.float64)
+def wingbeat_nodes(p: HoverParams, x, u, steps: int = DEFAULT_STEPS, k: int = 1):
+    """:func:`wingbeat`, jitted (inputs cast to strongly typed float64, so weak types do not retrace).
+
+    Returns:
+        (x(T) [12], cycle integrals [8], states at the 6 k segment starts [6k, 12], status).
+    """
+    return _wingbeat_jit(p, jnp.asarray(x, jnp.float64), jnp.asarray(u, jnp.float64), int(steps), int(k))
 
 
 def poincare_map(p: HoverParams, x: Float[Array, "12"], u: Float[Array, "6"], steps: int = DEFAULT_STEPS,
@@ -168,7 +176,7 @@ def poincare_map(p: HoverParams, x: Float[Array, "12"], u: Float[Array, "6"], st
     Returns:
         (x_{k+1} [12], status int32).
     """
-    y, _, _, st = _wingbeat_jit(p, _f64(x), _f64(u), int(steps), int(k))
+    y, _, _, st = wingbeat_nodes(p, x, u, steps, k)
     return y, st
 
 
@@ -180,8 +188,8 @@ def cycle_means(p: HoverParams, x, u, steps: int = DEFAULT_STEPS, k: int = 1):
         both wings), ``mean_aero_power_W``, ``work_J`` (motors) and ``aero_work_J`` over the
         cycle, ``x_next``, ``status``.
     """
-    x, u = _f64(x), _f64(u)
-    y, I, _, st = _wingbeat_jit(p, x, u, int(steps), int(k))
+    u = jnp.asarray(u, jnp.float64)
+    y, I, _, st = wingbeat_nodes(p, x, u, steps, k)
     T = period(u)
     W = I[I_MOTOR_WORK]
     return dict(mean_force_N=I[0:3] / T, mean_torque_Nm=I[3:6] / T, mean_power_W=W / T,
@@ -196,7 +204,7 @@ def poincare_jacobians(p: HoverParams, x, u, steps: int = DEFAULT_STEPS, k: int 
     Returns:
         (x_next, A = dP/dx, B = dP/du, status).
     """
-    return _jacobians_jit(p, _f64(x), _f64(u), int(steps), int(k))
+    return _jacobians_jit(p, jnp.asarray(x, jnp.float64), jnp.asarray(u, jnp.float64), int(steps), int(k))
 
 
 @eqx.filter_jit

@@ -1,22 +1,32 @@
-"""Hover config and CLI wiring (no solve: the solve is covered in test_hover_poincare.py)."""
+"""Hover config (the ``hover`` kind) and ``flapjax hover`` end to end."""
 
+import hashlib
+import json
+import math
+import time
+
+import jax
 import numpy as np
 import pytest
+import tomli_w
 
 import flapjax  # noqa: F401
+from flapjax import config as C
 from flapjax.cli import build_parser, main
 from flapjax.config import ConfigError
-from flapjax.hover import HoverParams, load_hover_config, params_from_config
+from flapjax.hover import SCHEMA, HoverParams, load_config, params_from_config
 
 
 def test_shipped_config_is_table_1():
-    cfg = load_hover_config()
+    cfg = load_config()
+    assert cfg.kind == "hover"
     p = params_from_config(cfg)
     assert float(p.body_mass) == pytest.approx(8.7e-3, rel=1e-12)
     np.testing.assert_allclose(p.body_inertia, [20e-6, 5e-6, 20e-6], rtol=1e-12)
     assert float(p.wing_length) == pytest.approx(0.075, rel=1e-12)
     assert float(p.wing_chord) == pytest.approx(0.030, rel=1e-12)
     assert float(p.stroke_amplitude) == pytest.approx(np.radians(70.0), rel=1e-12)
+    assert float(p.wing_pitch) == pytest.approx(np.radians(45.0), rel=1e-12)
     assert float(p.air_density) == pytest.approx(1.2, rel=1e-12)
     assert p.n_segments == 10
     # the dataclass defaults agree with the shipped file
@@ -25,23 +35,106 @@ def test_shipped_config_is_table_1():
         assert float(getattr(p, name)) == pytest.approx(float(getattr(d, name)), rel=1e-12)
 
 
-def test_units_and_errors(tmp_path):
+def test_units(tmp_path):
     f = tmp_path / "c.toml"
     f.write_text('[wing]\nmass = "0.35 g"\nlength = "80 mm"\n')
-    p = params_from_config(load_hover_config(f))
+    p = params_from_config(load_config(f))
     assert float(p.wing_mass) == pytest.approx(0.35e-3) and float(p.wing_length) == pytest.approx(0.08)
-    f.write_text('[wing]\nmas = 1\n')
-    with pytest.raises(ConfigError, match="wing.mas: unknown key.*mass"):
-        load_hover_config(f)
-    f.write_text('[wing]\nlength = "3 s"\n')
-    with pytest.raises(ConfigError, match="wing.length"):
-        load_hover_config(f)
-    f.write_text('[limit_cycle]\nobjective = "fastest"\n')
-    with pytest.raises(ConfigError, match="limit_cycle.objective"):
-        load_hover_config(f)
+
+
+@pytest.mark.parametrize("text, match", [
+    ('[wing]\nmas = 1\n', "wing.mas: unknown key.*mass"),
+    ('[wing]\nlength = "3 s"\n', "wing.length"),
+    ('[limit_cycle]\nobjective = "fastest"\n', "limit_cycle.objective"),
+    ('[limit_cycle]\nfraction_bounds = [0.6, 0.4]\n', "limit_cycle.fraction_bounds"),
+    ('[body]\ninertia = [1e-6, 2e-6]\n', "body.inertia"),
+])
+def test_config_errors(tmp_path, text, match):
+    f = tmp_path / "c.toml"
+    f.write_text(text)
+    with pytest.raises(ConfigError, match=match):
+        load_config(f)
     assert main(["hover", str(f), "--out", str(tmp_path / "o")]) == 2
+    assert not (tmp_path / "o" / "summary.json").exists()
 
 
 def test_parser_has_hover():
-    args = build_parser().parse_args(["hover", "x.toml", "--out", "d"])
-    assert args.config == "x.toml" and args.out == "d"
+    args = build_parser().parse_args(["hover", "x.toml", "--out", "d", "--overwrite"])
+    assert args.config == "x.toml" and args.out == "d" and args.overwrite
+
+
+def _defaults(schema):
+    return {k: (_defaults(v) if isinstance(v, dict) else v.default) for k, v in schema.items()}
+
+
+def _close(a, b):
+    assert jax.tree.structure(a) == jax.tree.structure(b)
+    for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
+        assert x == y or math.isclose(x, y, rel_tol=1e-12), (x, y)
+
+
+def test_defaults_explicit_equal_empty(tmp_path):
+    """Every schema default written out in its config unit resolves like an empty config, and the
+    schema defaults alone are the shipped file (Table 1 in SI: 70 deg = 1.2217 rad, 45 deg, 8.7 g, ...)."""
+    f = tmp_path / "all_defaults.toml"
+    f.write_text(tomli_w.dumps(_defaults(SCHEMA)))
+    empty = tmp_path / "empty.toml"
+    empty.write_text("")
+    _close(C.load("hover", f).values, C.load("hover", empty).values)
+    _close(C.validate({}, SCHEMA), C.load("hover").values)
+    assert C.load("hover").values["wing"]["stroke_amplitude"] == pytest.approx(np.radians(70.0), rel=1e-12)
+    assert C.detect_kind(C.load_toml(C.default_config_path("vejdani2022")), "vejdani2022.toml") == "hover"
+
+
+SMALL = """
+[aero]
+n_segments = 4
+
+[limit_cycle]
+steps = 6
+
+[output]
+points_per_interval = 6
+"""
+
+SUMMARY_KEYS = {"period_s", "frequency_hz", "u_star", "x_star", "periodicity_residual", "mean_force_N",
+                "mean_torque_Nm", "weight_N", "mean_power_W", "floquet_multipliers", "status", "mean_aero_power_W",
+                "peak_torque_Nm", "floquet_neutral", "floquet_neutral_residual", "max_floquet_modulus_non_neutral",
+                "u_names", "x_names", "shape", "objective", "objective_value", "shooting_segments",
+                "shooting_residual", "newton_iterations", "solve_time_s", "status_counts", "provenance"}
+
+
+def _snapshot(out):
+    return {p.name: (p.stat().st_mtime_ns, hashlib.sha256(p.read_bytes()).hexdigest()) for p in out.iterdir()}
+
+
+@pytest.mark.slow
+def test_hover_cli_happy_path_refuses_finished_out_and_overwrites(tmp_path, capsys):
+    cfg = tmp_path / "small.toml"
+    cfg.write_text(SMALL)
+    out = tmp_path / "run"
+    assert main(["hover", str(cfg), "--out", str(out)]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert SUMMARY_KEYS <= set(s), SUMMARY_KEYS - set(s)
+    assert s["status"] == "ok" and s["periodicity_residual"] <= 1e-9
+    assert abs(s["mean_force_N"][2] - s["weight_N"]) < 1e-6 * s["weight_N"]  # hover: the cycle carries the weight
+    assert s["frequency_hz"] == pytest.approx(1.0 / s["period_s"])
+    assert len(s["floquet_multipliers"]) == 12 and sum(s["floquet_neutral"]) == 4
+    assert s["provenance"]["config"]["aero"]["n_segments"] == 4
+    jac = json.loads((out / "jacobians.json").read_text())
+    assert np.asarray(jac["dP_dx"]).shape == (12, 12) and np.asarray(jac["dP_du"]).shape == (12, 6)
+    for name in ("README.txt", "wing_kinematics.png", "aero_loads.png", "wing_torques.png", "body_states.png"):
+        assert (out / name).is_file(), name
+    assert "hover: ok" in capsys.readouterr().out
+
+    before = _snapshot(out)
+    t0 = time.perf_counter()
+    assert main(["hover", str(cfg), "--out", str(out)]) == 2
+    assert time.perf_counter() - t0 < 5.0
+    assert "--overwrite" in capsys.readouterr().err
+    assert _snapshot(out) == before
+
+    assert main(["hover", str(cfg), "--out", str(out), "--overwrite", "--no-plots"]) == 0
+    after = _snapshot(out)
+    assert after["summary.json"] != before["summary.json"]
+    assert json.loads((out / "summary.json").read_text())["status"] == "ok"

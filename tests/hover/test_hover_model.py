@@ -8,6 +8,7 @@ from scipy.integrate import solve_ivp
 import flapjax  # noqa: F401  (float64)
 from flapjax.hover import (
     HoverParams,
+    bias_forces,
     blade_element,
     dynamics,
     evaluate,
@@ -23,7 +24,6 @@ from flapjax.hover import (
     subintervals,
     wing_kinematics,
 )
-from flapjax.hover._model import bias_forces
 
 P = HoverParams()
 T0 = 0.055

@@ -6,6 +6,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from scipy.integrate import solve_ivp
 
 import flapjax  # noqa: F401
@@ -128,6 +129,7 @@ def test_no_retrace_across_values():
     assert eqx.debug.get_num_traces(_wingbeat_counted) == n
 
 
+@pytest.mark.slow
 def test_limit_cycle_periodic_and_weight_supported():
     """Cheap multiple shooting (M = 6); the experiment script runs the full one."""
     lc = find_limit_cycle(P, np.array([T0, 0.5, 0.5, 0.5, 0.0, 0.0]), k=1)
@@ -147,3 +149,33 @@ def test_limit_cycle_periodic_and_weight_supported():
     assert int(np.sum(fl["neutral"])) == 4
     np.testing.assert_allclose(lam[fl["neutral"]], 1.0, atol=1e-6)
     assert fl["neutral_residual"] < 1e-9
+
+
+# small model: 4 blade elements, 6 steps per segment (the physics tests above use the paper's)
+P_SMALL = HoverParams(n_segments=4)
+SHAPE0 = np.array([T0, 0.5, 0.5, 0.5, 0.0, 0.0])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("objective", ["min_power", "min_frequency"])
+def test_limit_cycle_objective_through_the_core(objective):
+    """min_power / min_frequency as a flapjax.optimize problem: every evaluation a converged limit
+    cycle, and the implicit gradient (ImplicitAdjoint of the shooting Newton) equal to a central
+    difference of re-solved limit cycles. (The full solve through the core compiles for minutes:
+    `python experiments/hover_limit_cycle.py --objectives` runs it.)"""
+    from flapjax.hover import limit_cycle_problem
+
+    prob, ok, _ = limit_cycle_problem(P_SMALL, SHAPE0, objective=objective, steps=6)
+    assert ok
+    x0 = prob.initial()
+    ev = prob.evaluate(x0)
+    assert int(ev.status) == 0 and float(ev.objective) > 0
+
+    f = jax.jit(lambda x: prob.evaluate(x).objective)
+    g = np.asarray(jax.jit(jax.grad(lambda x: prob.evaluate(x).objective))(x0 + jnp.array([0.03, -0.02])))
+    h = 1e-4
+    fd = np.array([(float(f(x0 + jnp.array([0.03, -0.02]) + h * e)) - float(f(x0 + jnp.array([0.03, -0.02]) - h * e)))
+                   / (2 * h) for e in np.eye(2)])
+    np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-8 * float(jnp.abs(ev.objective)))
+    assert np.max(np.abs(g)) > 1e-3 * float(ev.objective)  # a real slope, so the check can fail
+
