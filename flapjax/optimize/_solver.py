@@ -46,8 +46,8 @@ class SolverOptions(eqx.Module):
             when the violation did not fall below rho_shrink × the previous one.
         stop_when_feasible: stop the outer loop once the violation is below feasibility_tol.
         scale_objective: divide f by |f| at the base design.
-        track_best: return the best feasible iterate by ``Evaluation.report`` if the
-            polish does not verify.
+        track_best: return the best feasible iterate (the start included) by
+            ``Evaluation.report`` if the polish does not verify.
         polish, polish_steps, polish_rounds: KKT Newton polish.
         kkt_tol, feasibility_tol: accepted KKT residual and constraint violation.
     """
@@ -203,6 +203,9 @@ def augmented_lagrangian(problem: AbstractProblem, u0, scale, opts: SolverOption
         return more & (carry[3] > opts.feasibility_tol) if opts.stop_when_feasible else more
 
     best0 = _Best(u0, jnp.asarray(jnp.inf))
+    if opts.track_best:  # the start itself is a candidate: the result is never worse than it
+        _, (c0, ev0) = _merit(problem.anneal(1.0), u0, jnp.zeros((nc,)), opts.rho, scale)
+        best0 = _consider(best0, problem, u0, c0, ev0, opts)
     init = (u0, jnp.zeros((nc,)), jnp.asarray(opts.rho), jnp.asarray(jnp.inf), jnp.asarray(0), best0, jnp.asarray(0, jnp.int32))
     with jax.numpy_dtype_promotion("standard"):  # optax mixes int32 counts and floats
         u, mult, rho, _, _, best, evals = jax.lax.while_loop(cond, outer, init)
