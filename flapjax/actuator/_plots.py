@@ -52,11 +52,13 @@ def fig8(study):
     return fig
 
 
-def _per_wing(ax, names, series, ylabel):
-    x = np.arange(1, len(names) + 1)
-    for label, y, style in series:
-        ax.plot(x, y, style, label=label, ms=5)
-    ax.set_xticks(x, names)
+def _per_wing(ax, rows, series, ylabel):
+    """One line per ``(label, summary key, style[, scale])`` over the wings of ``rows``."""
+    x = np.arange(1, len(rows) + 1)
+    for label, key, style, *scale in series:
+        y = np.asarray(key) if not isinstance(key, str) else np.array([r[key] for r in rows])
+        ax.plot(x, y * (scale[0] if scale else 1.0), style, label=label, ms=5)
+    ax.set_xticks(x, [r["name"] for r in rows])
     ax.set_xlabel("wing")
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)
@@ -65,53 +67,26 @@ def _per_wing(ax, names, series, ylabel):
 
 def fig9(study):
     rows = study.wings()
-    names = [r["name"] for r in rows]
-    g = lambda k: np.array([r[k] for r in rows])
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
-    _per_wing(
-        a,
-        names,
-        [
-            ("natural freq. (theory)", g("f_natural_hz"), "ks-"),
-            ("peak freq. (sim.)", g("f_peak_amplitude_hz"), "bo-"),
-            ("max.-velocity freq. (sim.)", g("f_max_velocity_hz"), "g^-"),
-            ("max.-lift freq. (sim.)", g("f_max_lift_hz"), "rv-"),
-        ],
-        "frequency [Hz]",
-    )
+    _per_wing(a, rows, [("natural freq. (theory)", "f_natural_hz", "ks-"), ("peak freq. (sim.)", "f_peak_amplitude_hz", "bo-"),
+                        ("max.-velocity freq. (sim.)", "f_max_velocity_hz", "g^-"),
+                        ("max.-lift freq. (sim.)", "f_max_lift_hz", "rv-")], "frequency [Hz]")
     a.set_title("Fig. 9(a): characteristic frequencies")
-    c = study.characteristics
-    _per_wing(
-        b,
-        names,
-        [
-            ("lift at peak freq.", 1e3 * g("lift_at_peak_amplitude_N"), "bo-"),
-            ("lift at max.-velocity freq.", 1e3 * np.asarray(c.at_max_velocity.lift_mean_N), "g^-"),
-            ("max. lift", 1e3 * g("max_lift_N"), "rv-"),
-        ],
-        "mean lift [mN]",
-    )
+    v_lift = np.asarray(study.characteristics.at_max_velocity.lift_mean_N)
+    _per_wing(b, rows, [("lift at peak freq.", "lift_at_peak_amplitude_N", "bo-", 1e3),
+                        ("lift at max.-velocity freq.", v_lift, "g^-", 1e3), ("max. lift", "max_lift_N", "rv-", 1e3)],
+              "mean lift [mN]")
     b.set_title("Fig. 9(b): lifts")
     fig.tight_layout()
     return fig
 
 
 def fig11cd(study):
-    rows = study.wings()
-    names = [r["name"] for r in rows]
-    g = lambda k: np.array([r[k] for r in rows])
     fig, ax = plt.subplots(figsize=(6, 4))
-    _per_wing(
-        ax,
-        names,
-        [
-            ("simulated peak", g("f_peak_amplitude_hz"), "ko-"),
-            ("corrected, eqs. (31)+(34)", g("f_peak_corrected_hz"), "rs--"),
-            ("linear, ω_n√(1−2ξ²)", g("f_peak_linear_hz"), "b^:"),
-            ("natural", g("f_natural_hz"), "g.-"),
-        ],
-        "frequency [Hz]",
-    )
+    _per_wing(ax, study.wings(), [("simulated peak", "f_peak_amplitude_hz", "ko-"),
+                                  ("corrected, eqs. (31)+(34)", "f_peak_corrected_hz", "rs--"),
+                                  ("linear, ω_n√(1−2ξ²)", "f_peak_linear_hz", "b^:"), ("natural", "f_natural_hz", "g.-")],
+              "frequency [Hz]")
     ax.set_title("Fig. 11(d): peak frequencies, simulation vs prediction")
     fig.tight_layout()
     return fig
@@ -119,11 +94,11 @@ def fig11cd(study):
 
 def fig7d(study):
     rows = study.wings()
-    names = [r["name"] for r in rows]
-    g = lambda k: np.array([r[k] for r in rows])
     fig, (a, b) = plt.subplots(2, 1, figsize=(6, 6), sharex=True)
-    _per_wing(a, names, [("simulated", g("amplitude_at_natural_deg"), "ko-"), ("eq. (38)", g("amplitude_at_natural_predicted_deg"), "rs--")], "A at ω_n [deg]")
-    _per_wing(b, names, [("simulated", g("amplitude_at_peak_deg"), "ko-"), ("eqs. (31)+(34)", g("amplitude_at_peak_predicted_deg"), "rs--")], "A at ω_p [deg]")
+    _per_wing(a, rows, [("simulated", "amplitude_at_natural_deg", "ko-"),
+                        ("eq. (38)", "amplitude_at_natural_predicted_deg", "rs--")], "A at ω_n [deg]")
+    _per_wing(b, rows, [("simulated", "amplitude_at_peak_deg", "ko-"),
+                        ("eqs. (31)+(34)", "amplitude_at_peak_predicted_deg", "rs--")], "A at ω_p [deg]")
     a.set_title("Fig. 7(d): predicted and simulated amplitudes")
     fig.tight_layout()
     return fig

@@ -52,3 +52,17 @@ def design_kinds() -> tuple[str, ...]:
     from ..config import kinds
 
     return tuple(n for n, k in kinds().items() if k.design)
+
+
+def study_command(kind: str, help: str, example: str, default: str):
+    """``(HELP, EXAMPLE, add_arguments, run)`` of a plain study command: ``flapjax.<kind>.run`` on its config."""
+
+    def add_arguments(p):
+        add_study_arguments(p, kind, default)
+
+    def run(args) -> int:
+        import importlib
+
+        return run_study(args, kind, kind, importlib.import_module(f"flapjax.{kind}").run)
+
+    return help, example, add_arguments, run

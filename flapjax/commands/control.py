@@ -3,20 +3,11 @@
 The pipeline is :func:`flapjax.control.run`; this module only wires it to the CLI.
 """
 
-from __future__ import annotations
+from ._runner import study_command
 
-HELP = "optimise per-wingbeat LQR weights at the hover limit cycle and simulate closed-loop recovery"
-EXAMPLE = "flapjax control configs/control.toml --out results/control"
-
-
-def add_arguments(parser):
-    from ._runner import add_study_arguments
-
-    add_study_arguments(parser, "control", "configs/control.toml (and configs/vejdani2022.toml)")
-
-
-def run(args) -> int:
-    from ..control import run as run_control
-    from ._runner import run_study
-
-    return run_study(args, "control", "control", run_control)
+HELP, EXAMPLE, add_arguments, run = study_command(
+    "control",
+    "optimise per-wingbeat LQR weights at the hover limit cycle and simulate closed-loop recovery",
+    "flapjax control configs/control.toml --out results/control",
+    "configs/control.toml (and configs/vejdani2022.toml)",
+)
