@@ -54,8 +54,21 @@ def design_kinds() -> tuple[str, ...]:
     return tuple(n for n, k in kinds().items() if k.design)
 
 
-def study_command(kind: str, help: str, example: str, default: str):
+# the plain study commands: kind -> (help, example, shipped default)
+PLAIN = {
+    "linkage": ("four-bar flapping linkage: kinematics, symmetry design of L1..L4, motor profiles",
+                "flapjax linkage configs/linkage.toml --out results/linkage", "configs/linkage.toml"),
+    "hover": ("find the 3D hovering limit cycle (multiple shooting), its Floquet multipliers and loads",
+              "flapjax hover configs/vejdani2022.toml --out results/hover", "configs/vejdani2022.toml"),
+    "control": ("optimise per-wingbeat LQR weights at the hover limit cycle and simulate closed-loop recovery",
+                "flapjax control configs/control.toml --out results/control",
+                "configs/control.toml (and configs/vejdani2022.toml)"),
+}
+
+
+def study_command(kind: str):
     """``(HELP, EXAMPLE, add_arguments, run)`` of a plain study command: ``flapjax.<kind>.run`` on its config."""
+    help, example, default = PLAIN[kind]
 
     def add_arguments(p):
         add_study_arguments(p, kind, default)

@@ -157,6 +157,7 @@ def test_help_shows_examples(capsys):
         assert "--quiet" in out and "--verbose" in out, name
 
 
+@pytest.mark.slow
 def test_sweep_cli_end_to_end(tmp_path, capsys):
     cfg = _write(tmp_path, SMALL)
     out = tmp_path / "run"

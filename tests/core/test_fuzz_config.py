@@ -147,6 +147,7 @@ def _check(command: str, text_: str, path: str):
         assert len(lines) == 1 and lines[0].startswith(f"error: {path}: "), lines
 
 
+@pytest.mark.slow
 @settings(max_examples=500, deadline=None, derandomize=True, database=None,
           suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(docs)
@@ -167,6 +168,7 @@ def test_fuzz_raw_text(raw):
             pass
 
 
+@pytest.mark.slow
 def test_fuzz_ran_enough_examples():
     """Runs after the fuzz tests above (file order): at least 500 documents went through the CLI."""
     if COUNT["n"] == 0:

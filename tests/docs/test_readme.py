@@ -20,7 +20,7 @@ BLOCKS = _blocks()
 
 def test_every_subsystem_has_an_example():
     text = "\n".join(BLOCKS)
-    for sub in ("actuator", "linkage", "hover", "control", "design"):
+    for sub in ("actuator", "linkage", "hover", "control", "design", "optimize"):
         assert f"flapjax.{sub}" in text or f"from flapjax import {sub}" in text or f"import {sub}" in text, sub
 
 

@@ -45,6 +45,7 @@ def _scipy_wingbeat(p, x, u):
     return y
 
 
+@pytest.mark.slow
 def test_poincare_map_matches_scipy():
     y, st = poincare_map(P, X_ASYM, U_ASYM)
     assert int(st) == 0
@@ -70,6 +71,7 @@ def _rel(J, Jfd):
     return float(np.max(np.max(np.abs(J - Jfd), axis=0) / np.max(np.abs(Jfd), axis=0)))
 
 
+@pytest.mark.slow
 def test_jacobians_match_central_differences():
     y, A, B, st = poincare_jacobians(P, X_ASYM, U_ASYM)
     assert int(st) == 0 and A.shape == (12, 12) and B.shape == (12, 6)
