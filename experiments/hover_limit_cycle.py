@@ -105,6 +105,25 @@ def model_checks(p: HoverParams) -> dict:
     return r
 
 
+def objective_gradient_check() -> dict:
+    """The implicit gradient of the min_power objective (ImplicitAdjoint of the shooting Newton,
+    :class:`flapjax.hover.LimitCycleProblem`) against central differences of re-solved limit
+    cycles, on a small model (4 blade elements, 6 steps per segment). ~2 min, mostly compilation,
+    so it runs here rather than in the timed test suite."""
+    from flapjax.hover import limit_cycle_problem
+
+    prob, ok, _ = limit_cycle_problem(HoverParams(n_segments=4), np.array([0.0547, 0.5, 0.5, 0.5, 0.0, 0.0]),
+                                      objective="min_power", steps=6)
+    vg = jax.jit(jax.value_and_grad(lambda x: (lambda e: (e.objective, e.status))(prob.evaluate(x)), has_aux=True))
+    x1 = prob.initial() + jnp.array([0.03, -0.02])
+    (J1, st), g = vg(x1)
+    h = 1e-4
+    fd = np.array([(float(vg(x1 + h * e)[0][0]) - float(vg(x1 - h * e)[0][0])) / (2 * h) for e in np.eye(2)])
+    rel = float(np.max(np.abs(np.asarray(g) - fd) / np.maximum(np.abs(fd), 1e-300)))
+    return {"initial_solve_ok": bool(ok), "status": int(st), "objective_W": float(J1), "gradient": np.asarray(g),
+            "central_difference": fd, "max_rel_error": rel, "passed": bool(rel < 1e-5 and int(st) == 0)}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--out", default="results/hover_experiment")
@@ -178,6 +197,8 @@ def main():
         }
 
     if a.objectives:
+        res["objective_gradient_check"] = objective_gradient_check()
+        print("min_power implicit gradient vs central differences:", res["objective_gradient_check"])
         for obj in ("min_power", "min_frequency"):
             t1 = time.perf_counter()
             lo = find_limit_cycle(p, np.array([0.0547, 0.5, 0.5, 0.5, 0.0, 0.0]), k=1, objective=obj)

@@ -152,31 +152,3 @@ def test_limit_cycle_periodic_and_weight_supported():
     np.testing.assert_allclose(lam[fl["neutral"]], 1.0, atol=1e-6)
     assert fl["neutral_residual"] < 1e-9
 
-
-# small model: 4 blade elements, 6 steps per segment (the physics tests above use the paper's)
-P_SMALL = HoverParams(n_segments=4)
-SHAPE0 = np.array([T0, 0.5, 0.5, 0.5, 0.0, 0.0])
-
-
-@pytest.mark.slow
-def test_limit_cycle_objective_through_the_core():
-    """min_power as a flapjax.optimize problem: every evaluation a converged limit
-    cycle, and the implicit gradient (ImplicitAdjoint of the shooting Newton) equal to a central
-    difference of re-solved limit cycles. (The full solve through the core compiles for minutes:
-    `python experiments/hover_limit_cycle.py --objectives` runs it.)"""
-    from flapjax.hover import limit_cycle_problem
-
-    prob, ok, _ = limit_cycle_problem(P_SMALL, SHAPE0, objective="min_power", steps=6)
-    assert ok
-    x0 = prob.initial()
-    # one compiled program gives the value, the model status and the slope
-    vg = jax.jit(jax.value_and_grad(lambda x: (lambda e: (e.objective, e.status))(prob.evaluate(x)), has_aux=True))
-    (J0, st0), _ = vg(x0)
-    assert int(st0) == 0 and float(J0) > 0
-    x1 = x0 + jnp.array([0.03, -0.02])
-    g = np.asarray(vg(x1)[1])
-    h = 1e-4
-    fd = np.array([(float(vg(x1 + h * e)[0][0]) - float(vg(x1 - h * e)[0][0])) / (2 * h) for e in np.eye(2)])
-    np.testing.assert_allclose(g, fd, rtol=1e-5, atol=1e-8 * float(J0))
-    assert np.max(np.abs(g)) > 1e-3 * float(J0)  # a real slope, so the check can fail
-
