@@ -9,6 +9,7 @@ import pytest
 from flapjax import config as C
 from flapjax.actuator import SUMMARY_WING_KEYS, load_problem, run
 from flapjax.cli import main
+from cli_helpers import snapshot
 
 WING_A = """
 [[wings]]
@@ -32,10 +33,6 @@ paper_step = 5.0
 """ + WING_A
 
 FIGS = ("fig7d_amplitudes.png", "fig8_frequency_response.png", "fig9_characteristic.png", "fig11cd_peak_frequencies.png")
-
-
-def _snapshot(folder):
-    return {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
 @pytest.mark.slow
@@ -65,11 +62,11 @@ def test_sweep_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path, ca
     assert "sweep.csv" in (out / "README.txt").read_text()
 
     # a second run into the finished --out: exit 2, one line, no file changed
-    before = _snapshot(out)
+    before = snapshot(out)
     assert main(["sweep", str(cfg), "--out", str(out), "--no-plots"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "already holds a finished run" in err[0]
-    assert _snapshot(out) == before
+    assert snapshot(out) == before
 
     # --overwrite replaces the run (recomputed from scratch: its saved chunks are dropped)
     assert main(["sweep", str(cfg), "--out", str(out), "--chunk-size", "8", "--no-plots", "--overwrite", "-q"]) == 0
@@ -77,7 +74,7 @@ def test_sweep_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path, ca
     assert s2["wings"] == s["wings"] and s2["results_sha256"] == s["results_sha256"]
     assert s2["chunks"]["computed"] == s2["chunks"]["total"]
     assert s2["provenance"]["timestamp"] != s["provenance"]["timestamp"]
-    assert (out / "sweep.csv").stat().st_mtime_ns > before[out / "sweep.csv"][0]
+    assert (out / "sweep.csv").stat().st_mtime_ns > before["sweep.csv"][0]
 
 
 def test_finished_out_is_refused_before_any_work(tmp_path, capsys):
@@ -90,12 +87,12 @@ def test_finished_out_is_refused_before_any_work(tmp_path, capsys):
     out.mkdir()
     (out / "summary.json").write_text("{}")
     (out / "sweep.csv").write_text("x\n")
-    before = _snapshot(out)
+    before = snapshot(out)
     t = time.perf_counter()
     assert main(["sweep", str(cfg), "--out", str(out)]) == 2
     assert time.perf_counter() - t < 10
     assert "already holds a finished run" in capsys.readouterr().err
-    assert _snapshot(out) == before
+    assert snapshot(out) == before
 
 
 def test_bad_chunk_size_is_one_line(tmp_path, capsys):

@@ -18,6 +18,7 @@ import flapjax  # noqa: F401
 from flapjax import config as CF
 from flapjax.cli import main
 from flapjax.control import load_config
+from cli_helpers import snapshot
 
 LIMIT_CYCLE = Path(__file__).with_name("limit_cycle.json")
 
@@ -96,11 +97,11 @@ def test_control_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path, 
     assert s["dare_vs_scipy_rel_error"]["identity_weights"] < 1e-9
     assert {"summary.json", "gain.json", "README.txt"} <= {p.name for p in out.iterdir()}
     # a second run into the finished folder: exit 2 quickly, nothing touched
-    before = {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in out.iterdir()}
+    before = snapshot(out)
     t0 = time.perf_counter()
     assert main(["control", str(f), "--out", str(out)]) == 2
     assert time.perf_counter() - t0 < 10.0
-    assert {p.name: (p.stat().st_mtime_ns, p.read_bytes()) for p in out.iterdir()} == before
+    assert snapshot(out) == before
     # --overwrite replaces it
     assert main(["control", str(f), "--out", str(out), "--overwrite", "--no-plots", "--allow-failures"]) == 0
     assert (out / "summary.json").stat().st_mtime_ns > before["summary.json"][0]

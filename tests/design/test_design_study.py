@@ -17,6 +17,7 @@ from flapjax.design import DESIGN_SCHEMA, DesignProblem, Vehicle, design_config_
 from flapjax.optimize import SolverOptions, solve
 
 from zd_fixtures import table1, wing
+from cli_helpers import snapshot
 
 SMALL = """
 [design]
@@ -30,10 +31,6 @@ grid_points = 12
 "actuator.spring.stiffness" = [0.001, 0.05]
 "actuator.gear.ratio" = [4.0, 30.0]
 """
-
-
-def _snapshot(folder):
-    return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
 
 
 @pytest.mark.slow
@@ -57,14 +54,14 @@ def test_design_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path):
     for f in ("README.txt", "starts.csv", "sensitivity.png", "landscape.png"):
         assert (out / f).exists(), f
     assert len((out / "starts.csv").read_text().splitlines()) == 3
-    before = _snapshot(out)
+    before = snapshot(out)
     t0 = time.perf_counter()
     assert main(["design", str(cfg), "--out", str(out), "-q"]) == 2
     assert time.perf_counter() - t0 < 10
-    assert _snapshot(out) == before
+    assert snapshot(out) == before
     assert main(["design", str(cfg), "--out", str(out), "--overwrite", "--no-plots", "-q"]) == 0
     s2 = json.loads((out / "summary.json").read_text())
-    assert not (out / "sensitivity.png").exists() or _snapshot(out) != before
+    assert not (out / "sensitivity.png").exists() or snapshot(out) != before
     assert s2["objective"]["optimum"] == pytest.approx(s["objective"]["optimum"], rel=1e-12)
 
 

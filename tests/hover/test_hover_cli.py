@@ -1,6 +1,5 @@
 """Hover config (the ``hover`` kind) and ``flapjax hover`` end to end."""
 
-import hashlib
 import json
 import math
 import time
@@ -15,6 +14,7 @@ from flapjax import config as C
 from flapjax.cli import build_parser, main
 from flapjax.config import ConfigError
 from flapjax.hover import SCHEMA, HoverParams, load_config, params_from_config
+from cli_helpers import snapshot
 
 
 def test_shipped_config_is_table_1():
@@ -104,10 +104,6 @@ SUMMARY_KEYS = {"period_s", "frequency_hz", "u_star", "x_star", "periodicity_res
                 "shooting_residual", "newton_iterations", "solve_time_s", "status_counts", "provenance"}
 
 
-def _snapshot(out):
-    return {p.name: (p.stat().st_mtime_ns, hashlib.sha256(p.read_bytes()).hexdigest()) for p in out.iterdir()}
-
-
 @pytest.mark.slow
 def test_hover_cli_happy_path_refuses_finished_out_and_overwrites(tmp_path, capsys):
     cfg = tmp_path / "small.toml"
@@ -127,14 +123,14 @@ def test_hover_cli_happy_path_refuses_finished_out_and_overwrites(tmp_path, caps
         assert (out / name).is_file(), name
     assert "hover: ok" in capsys.readouterr().out
 
-    before = _snapshot(out)
+    before = snapshot(out)
     t0 = time.perf_counter()
     assert main(["hover", str(cfg), "--out", str(out)]) == 2
     assert time.perf_counter() - t0 < 5.0
     assert "--overwrite" in capsys.readouterr().err
-    assert _snapshot(out) == before
+    assert snapshot(out) == before
 
     assert main(["hover", str(cfg), "--out", str(out), "--overwrite", "--no-plots"]) == 0
-    after = _snapshot(out)
+    after = snapshot(out)
     assert after["summary.json"] != before["summary.json"]
     assert json.loads((out / "summary.json").read_text())["status"] == "ok"

@@ -22,6 +22,7 @@ from flapjax import linkage as L
 from flapjax import optimize as O
 from flapjax.config import ConfigError, Field
 from flapjax.status import Status
+from cli_helpers import snapshot
 
 LK = L.make_linkage(1.0, 4.0, 1.6, 4.2, 1.5)
 BETA = jnp.linspace(0.0, 2 * jnp.pi, 2001)
@@ -294,16 +295,16 @@ def test_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path, capsys):
     for f in ("motor_profile.csv", "kinematics.csv", "starts.csv", "README.txt", "fig3_phidot_vs_phi.png",
               "mechanism.png", "optimisation_history.png", "motor_profile.png", "phi_G_vs_beta.png"):
         assert (out / f).exists(), f
-    before = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    before = snapshot(out)
     capsys.readouterr()
     t0 = time.perf_counter()
     assert main(["linkage", str(cfg), "--out", str(out)]) == 2
     assert time.perf_counter() - t0 < 10
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--overwrite" in err[0]
-    assert {p.name: p.stat().st_mtime_ns for p in out.iterdir()} == before
+    assert snapshot(out) == before
     assert main(["linkage", str(cfg), "--out", str(out), "--overwrite", "--no-plots"]) == 0
-    assert (out / "summary.json").stat().st_mtime_ns > before["summary.json"]
+    assert (out / "summary.json").stat().st_mtime_ns > before["summary.json"][0]
 
 
 def test_experiment_uses_only_public_api():
