@@ -10,11 +10,12 @@ Subsystems (each: parameters and model -> solvers -> a study with ``run(config)`
 
 Shared machinery: :mod:`flapjax.config` (the one loader, units), :mod:`flapjax.optimize`
 (the constrained-optimisation core), :mod:`flapjax.study`, :mod:`flapjax.status`,
-:mod:`flapjax.sharding`, :mod:`flapjax.chunks`, :mod:`flapjax.io`.
+:mod:`flapjax.sharding`, :mod:`flapjax.chunks`, :mod:`flapjax.io`, :mod:`flapjax.compilation`.
 
 flapjax computes in float64: importing it sets ``jax_enable_x64`` (JAX's switch is
 process-wide; every solver here relies on double precision). Subsystems are imported
-on first attribute access, so ``import flapjax`` stays light.
+on first attribute access, so ``import flapjax`` stays light. It also switches on the
+per-user compilation cache (:mod:`flapjax.compilation`; ``FLAPJAX_NO_CACHE=1`` turns it off).
 """
 
 import importlib as _importlib
@@ -23,10 +24,14 @@ import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 
+from . import compilation as _compilation  # noqa: E402
+
+_compilation._enable_from_env()  # the per-user compilation cache (FLAPJAX_NO_CACHE=1: off)
+
 __version__ = "0.1.0"
 
 _SUBMODULES = ("actuator", "linkage", "hover", "control", "design", "optimize", "config", "study", "status",
-               "sharding", "chunks", "io", "linalg")
+               "sharding", "chunks", "io", "linalg", "compilation")
 __all__ = list(_SUBMODULES) + ["__version__"]
 
 

@@ -4,7 +4,9 @@ Each subcommand lives in ``flapjax/commands/<name>.py`` and defines ``HELP``,
 ``EXAMPLE``, ``add_arguments(parser)`` and ``run(args) -> int``; the study commands
 go through :func:`flapjax.commands._runner.run_study` (config -> ``--out`` check ->
 ``run(config)`` -> ``Study.save``). User errors (:class:`flapjax.config.ConfigError`) print one line and exit with
-code 2. Every subcommand takes ``--quiet`` and ``--verbose``. Ctrl-C and SIGTERM
+code 2. Every subcommand takes ``--quiet``, ``--verbose``, ``--no-cache`` (no compilation
+cache: :mod:`flapjax.compilation`) and ``--distributed`` (join a ``jax.distributed`` run:
+:func:`flapjax.sharding.initialize`; process 0 alone prints and writes). Ctrl-C and SIGTERM
 stop a run cleanly with exit code 130 (chunked runs keep their finished chunks).
 """
 
@@ -19,7 +21,7 @@ import threading
 from .config import ConfigError
 
 # Order is the order shown in --help. A missing module is skipped.
-COMMANDS = ["sweep", "bench", "linkage", "hover", "control", "design", "config"]
+COMMANDS = ["sweep", "bench", "linkage", "hover", "control", "design", "config", "cache"]
 
 
 def _load_commands():
@@ -39,6 +41,12 @@ def _common() -> argparse.ArgumentParser:
     g = common.add_mutually_exclusive_group()
     g.add_argument("-q", "--quiet", action="store_true", help="no progress bars or informational messages")
     g.add_argument("-v", "--verbose", action="store_true", help="also print timings and details")
+    common.add_argument("--no-cache", action="store_true",
+                        help="do not use the compilation cache (also: FLAPJAX_NO_CACHE=1)")
+    common.add_argument("--distributed", action="store_true",
+                        help="join a multi-process run (jax.distributed): coordinator, process count and id from "
+                             "FLAPJAX_COORDINATOR, FLAPJAX_NUM_PROCESSES, FLAPJAX_PROCESS_ID or the SLURM / Open MPI "
+                             "launcher")
     return common
 
 
@@ -70,6 +78,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _join_distributed(args) -> None:
+    """``--distributed`` or the FLAPJAX_* variables: join the ``jax.distributed`` run before anything
+    computes. Processes other than 0 go quiet (errors still reach stderr). SLURM is detected only
+    with ``--distributed`` (``SLURM_JOB_ID`` is set in every job, one-process ones too)."""
+    import os
+
+    from .sharding import ENV_COORDINATOR, ENV_NUM_PROCESSES, initialize, is_primary
+    from .progress import set_verbosity
+
+    if not (args.distributed or os.environ.get(ENV_NUM_PROCESSES) or os.environ.get(ENV_COORDINATOR)):
+        return
+    initialize()
+    if not is_primary():
+        set_verbosity(0)
+        sys.stdout = open(os.devnull, "w")
+
+
 def _sigterm(signum, frame):
     raise KeyboardInterrupt
 
@@ -83,6 +108,16 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 2
     set_verbosity(0 if args.quiet else 2 if args.verbose else 1)
+    if args.no_cache:
+        from .compilation import disable
+
+        disable()
+    stdout = sys.stdout
+    try:
+        _join_distributed(args)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     main_thread = threading.current_thread() is threading.main_thread()
     previous = signal.signal(signal.SIGTERM, _sigterm) if main_thread else None
     try:
@@ -100,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     finally:
         set_verbosity(1)
+        if sys.stdout is not stdout:
+            sys.stdout.close()
+            sys.stdout = stdout
         if main_thread:
             signal.signal(signal.SIGTERM, previous)
 

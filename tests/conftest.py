@@ -10,10 +10,12 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 
-# The two pytest-xdist workers of one run share a compilation cache (a new folder per run), so a
-# program that both compile (work stealing splits a file's tests) is compiled once. JAX keys every
-# entry by the program itself, so an entry never serves a different program.
+# Tests never use the per-user cache (~/.cache/flapjax). The two pytest-xdist workers of one run
+# share flapjax's compilation cache (a new folder per run), so a program that both need (work
+# stealing splits a file's tests) is traced and compiled once; a run without xdist has no cache.
 _run = os.environ.get("PYTEST_XDIST_TESTRUNUID")
 if _run:
-    jax.config.update("jax_compilation_cache_dir", os.path.join(tempfile.gettempdir(), f"flapjax-pytest-xla-{_run}"))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+    os.environ["FLAPJAX_CACHE_DIR"] = os.path.join(tempfile.gettempdir(), f"flapjax-pytest-cache-{_run}")
+    os.environ.pop("FLAPJAX_NO_CACHE", None)
+else:
+    os.environ["FLAPJAX_NO_CACHE"] = "1"

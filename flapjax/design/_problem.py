@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from ..compilation import program
 from ..actuator import HarmonicOptions
 from ..optimize import AbstractProblem, Evaluation
 from ._vehicle import Vehicle, VehicleMetrics, get_values, set_values, vehicle_metrics
@@ -38,6 +39,7 @@ OBJECTIVES = {
     # a way to batch problems with different objectives in one compiled program
     "weighted": (None, 1.0, "-"),
 }
+"""Objective name -> (metric field, +1 to maximise / -1 to minimise, SI unit)."""
 
 #: constraint name -> (metric field, "upper" or "lower" limit, SI unit)
 CONSTRAINTS = {
@@ -47,6 +49,7 @@ CONSTRAINTS = {
     "amplitude_max": ("amplitude_rad", "upper", "rad"),
     "lift_min": ("lift_mean_N", "lower", "N"),
 }
+"""Constraint name -> (metric field, ``"upper"`` or ``"lower"`` limit, SI unit)."""
 
 
 def _arrays(tree):
@@ -150,6 +153,6 @@ class DesignProblem(AbstractProblem):
         return jnp.where(upper, r - 1.0, 1.0 - r)
 
 
-@eqx.filter_jit
+@program
 def _metrics_at(problem: DesignProblem, x):
     return vehicle_metrics(set_values(problem.base, problem.variables, x), problem.method, problem.harmonics)

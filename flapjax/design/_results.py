@@ -14,6 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..compilation import program
 from ..optimize import check_sensitivities as _core_check
 from ._problem import CONSTRAINTS, DesignProblem
 from ._vehicle import PARAMETERS, parameter_names
@@ -32,12 +33,12 @@ def sensitivity_keys(problem: DesignProblem) -> dict[str, str]:
     return out
 
 
-@eqx.filter_jit
+@program
 def _objective(problem, x):
     return problem.evaluate(x).objective
 
 
-@eqx.filter_jit
+@program
 def _objective_grad(problem, x):
     return jax.grad(lambda x_: problem.evaluate(x_).objective)(x)
 

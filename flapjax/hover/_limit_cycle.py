@@ -36,6 +36,7 @@ import lineax as lx
 import numpy as np
 import optimistix as optx
 
+from ..compilation import program
 from ..optimize import AbstractProblem, Evaluation, SolverOptions, solve
 from ..status import Status
 from ._kinematics import period
@@ -47,8 +48,11 @@ __all__ = ["shape_to_u", "u_to_shape", "LimitCycle", "LimitCycleProblem", "find_
            "limit_cycle_options", "limit_cycle_problem", "NEUTRAL_STATES", "SHAPE_NAMES", "OBJECTIVES", "neutral_directions"]
 
 SHAPE_NAMES = ("T", "delta", "bd", "bu", "dbd", "dbu")
+"""Names of the six shape parameters of the split-cycle control u (period, t_D/T, biases, differences)."""
 NEUTRAL_STATES = (0, 1, 2, 5)  # x, y, z, yaw
+"""Body states neutral under hover symmetries (x, y, z, yaw): Floquet multipliers 1 by construction."""
 OBJECTIVES = ("feasibility", "min_power", "min_frequency")
+"""Limit-cycle objectives: a feasible cycle, minimum mean power, minimum flapping frequency."""
 
 
 def shape_to_u(s):
@@ -134,13 +138,19 @@ class LimitCycle:
     """A hovering limit cycle (host-side results).
 
     Attributes:
-        x_star: body state at the start of the downstroke [12]; u_star: controls [6] [s];
-        shape: (T, delta, bd, bu, dbd, dbu); nodes: multiple-shooting states [M, 12];
-        periodicity_residual: max |P(x*, u*) - x*| / scale; shooting_residual: max
-        scaled distance between the shooting nodes and one pass of P through them; status: a :class:`Status`;
-        iterations: Newton steps of the feasibility solves (start and end); objective: name;
-        objective_value; optimization: for ``min_power`` / ``min_frequency``, the core's
-        report (:meth:`flapjax.optimize.Result.summary` plus ``objective_initial``), else ``None``.
+        x_star: body state at the start of the downstroke [12].
+        u_star: controls [6] (s).
+        shape: (T, delta, bd, bu, dbd, dbu).
+        nodes: multiple-shooting states [M, 12].
+        periodicity_residual: max |P(x*, u*) - x*| / scale.
+        shooting_residual: max scaled distance between the shooting nodes and one pass of P
+            through them.
+        status: a :class:`Status`.
+        iterations: Newton steps of the feasibility solves (start and end).
+        objective: its name.
+        objective_value: its value.
+        optimization: for ``min_power`` / ``min_frequency``, the core's report
+            (:meth:`flapjax.optimize.Result.summary` plus ``objective_initial``), else ``None``.
     """
 
     x_star: np.ndarray
@@ -165,7 +175,7 @@ def _newton(prob: _Shooting, z0, s_fixed, rtol, atol, max_steps):
     return sol.value, ok, sol.stats["num_steps"], prob.residual(sol.value, s_fixed)[1]
 
 
-_solve = eqx.filter_jit(_newton)
+_solve = program(_newton)
 
 
 class LimitCycleProblem(AbstractProblem):
@@ -217,10 +227,12 @@ class LimitCycleProblem(AbstractProblem):
         return f, jnp.where(ok, st, jnp.int32(Status.NOT_CONVERGED)).astype(jnp.int32)
 
     def evaluate(self, x) -> Evaluation:
+        """The objective at the free shape parameters ``x`` (no explicit constraints: the limit cycle is solved inside)."""
         f, status = _objective(self, x)
         return Evaluation(f, jnp.zeros((0,)), jnp.zeros((0,)), status, f)
 
     def initial(self):
+        """The configured shape parameters that are optimised (the held ones are fixed)."""
         return self.shape0[jnp.asarray(self.held)]
 
 

@@ -17,6 +17,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from ..compilation import program
 from ..status import Status
 from ._kinematics import period, piece_state, pitch_angle, segment_times, subintervals
 from ._model import HoverParams, dynamics
@@ -38,8 +39,11 @@ __all__ = [
 ]
 
 N_INTEGRALS = 8  # integrals of aero force (3), aero moment about CoM (3), motor power (1), aero power (1)
+"""Cycle integrals carried in the state: aero force (3), aero moment about the CoM (3), motor power, aero power."""
 I_MOTOR_WORK = 6  # index of the motor work among the integrals
+"""Index of the motor work among the cycle integrals."""
 DEFAULT_STEPS = 12  # Tsit5 steps per sub-interval (time-warped, see _warp)
+"""Tsit5 steps per kinematic sub-interval (time-warped towards the piece ends)."""
 
 
 def evaluate(p: HoverParams, t, y, pieces, u):
@@ -95,14 +99,17 @@ def flow(p: HoverParams, y0, ta, tb, pieces, u, *, steps: int = DEFAULT_STEPS, i
         (y at tb, or ys at saveat_ts; status code int32).
     """
     L = tb - ta
-    saveat = diffrax.SaveAt(t1=True) if saveat_ts is None else diffrax.SaveAt(ts=saveat_ts)
+    # dense output is evaluated at saveat_ts afterwards: the same Tsit5 interpolant as
+    # SaveAt(ts=...), without diffrax's runtime check of traced save times (a host
+    # callback, which would keep the traced program out of the compilation cache)
+    saveat = diffrax.SaveAt(t1=True, dense=saveat_ts is not None)
     sol = diffrax.diffeqsolve(
         diffrax.ODETerm(lambda s, y, a: _rhs(s, y, a, integrals)), diffrax.Tsit5(), 0.0, 1.0, 1.0 / steps, y0,
         args=(p, ta, L, pieces, u), saveat=saveat,
         stepsize_controller=diffrax.ConstantStepSize(), max_steps=steps + 1,
         adjoint=diffrax.ForwardMode(), throw=False,
     )
-    ys = sol.ys if saveat_ts is not None else sol.ys[-1]
+    ys = jax.vmap(sol.evaluate)(jnp.asarray(saveat_ts)) if saveat_ts is not None else sol.ys[-1]
     st = jnp.where(sol.result == diffrax.RESULTS.successful, Status.OK, Status.MAX_STEPS).astype(jnp.int32)
     st = jnp.where(jnp.all(jnp.isfinite(ys)), st, jnp.int32(Status.UNSTABLE))
     return ys, st
@@ -152,7 +159,7 @@ def _wingbeat_positional(p, x, u, steps, k):
 
 # counted, so a test can check that new values do not retrace (eqx.debug.get_num_traces)
 _wingbeat_counted = eqx.debug.assert_max_traces(_wingbeat_positional, max_traces=None)
-_wingbeat_jit = eqx.filter_jit(_wingbeat_counted)  # always call positionally: (p, x, u, steps, k)
+_wingbeat_jit = program(_wingbeat_counted, name="flapjax.hover.wingbeat")  # always call positionally: (p, x, u, steps, k)
 
 
 def wingbeat_nodes(p: HoverParams, x, u, steps: int = DEFAULT_STEPS, k: int = 1):
@@ -207,7 +214,7 @@ def poincare_jacobians(p: HoverParams, x, u, steps: int = DEFAULT_STEPS, k: int 
     return _jacobians_jit(p, jnp.asarray(x, jnp.float64), jnp.asarray(u, jnp.float64), int(steps), int(k))
 
 
-@eqx.filter_jit
+@program
 def _jacobians_jit(p, x, u, steps, k):
 
     def f(x_, u_):
@@ -226,11 +233,12 @@ def state_scale(p: HoverParams, u):
     return jnp.concatenate([base, base / T])
 
 
-@eqx.filter_jit
-def _flow_dense(p, y0, ta, tb, pieces, u, ts, steps):
+@program
+def _flow_dense(p, y0, ta, tb, pieces, u, points, steps):
+    ts = jnp.linspace(0.0, 1.0, points)
     ys, st = flow(p, y0, ta, tb, pieces, u, steps=steps, integrals=True, saveat_ts=ts)
     t = ta + _warp(ts)[0] * (tb - ta)
-    ev = jax.vmap(lambda t_, y_: evaluate(p, t_, y_, pieces, u))(t, ys)
+    ev = jax.lax.map(lambda ty: evaluate(p, ty[0], ty[1], pieces, u), (t, ys))  # a loop: one evaluate to compile
     return t, ys, ev, st
 
 
@@ -242,11 +250,10 @@ def simulate_cycle(p: HoverParams, x, u, *, points_per_interval: int = 40, steps
         [n, 8], and every key of :func:`evaluate`, stacked along time; ``status``.
     """
     bounds, pieces = subintervals(u)
-    ts = jnp.linspace(0.0, 1.0, points_per_interval)
     y = jnp.concatenate([x, jnp.zeros(N_INTEGRALS)])
     out, st = [], Status.OK
     for k in range(6):
-        t, ys, ev, s = _flow_dense(p, y, bounds[k], bounds[k + 1], pieces[k], u, ts, steps)
+        t, ys, ev, s = _flow_dense(p, y, bounds[k], bounds[k + 1], pieces[k], u, int(points_per_interval), int(steps))
         st = max(st, int(s))
         out.append((t, ys, ev))
         y = ys[-1]

@@ -22,6 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float
 
+from ..compilation import program
 from ..optimize import AbstractProblem, Evaluation, SolverOptions
 from ._kinematics import Linkage, assembly_margins, j_design, stroke, transmission_angle_range
 
@@ -147,7 +148,7 @@ class LinkageDesign(AbstractProblem):
                 "L4": float(self.L1 * x[2]), "gear_ratio": float(x[3]), "ratios": x.tolist()}
 
 
-@eqx.filter_jit
+@program
 def complete_starts(problem: LinkageDesign, u) -> Float[Array, "k 4"]:
     """Full design vectors (k, 4) of box-coordinate points u (k, n), the stroke equality solved."""
     return jax.vmap(lambda uu: problem.complete(problem.to_x(uu)))(u)
@@ -170,7 +171,7 @@ def make_design(L1, stroke_rad, mu_min_rad, gear_ratio, ratio_min, ratio_max, *,
     nred = 3 if free_gear else 2
     j_ref = 1.0
     if reference is not None:
-        jr = float(eqx.filter_jit(j_design)(reference, n_nodes))
+        jr = float(program(j_design)(reference, n_nodes))
         j_ref = jr if np.isfinite(jr) and jr > 0 else 1.0
     cmin, cmax = (gear_min, gear_max) if free_gear else (ratio_min, ratio_max)
     return LinkageDesign(jnp.full((nred,), ratio_min, f), jnp.full((nred,), ratio_max, f), jnp.asarray(L1, f),

@@ -12,6 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 from jaxtyping import Array, Float, Int
 
+from ..compilation import program
 from ..status import Status
 from ._kinematics import Linkage, half_stroke_beta, stroke, transmission, transmission_prime, wing_angle
 
@@ -172,7 +173,7 @@ def forward_check(lk: Linkage, t_seg, stroke_rad, *, n_sub: int = 8, n_gl: int =
     return dict(rel_error=rel, phi_error=float(jnp.max(jnp.abs(phi_fwd - phi_req))), samples=int(edges.size))
 
 
-@eqx.filter_jit
+@program
 def _forward_core(lk, t_seg, stroke_rad, edges, n_gl):
     st = stroke(lk)
     t_seg = tuple(t_seg[i] for i in range(4))

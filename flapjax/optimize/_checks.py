@@ -10,6 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..compilation import program
 from ..sharding import batched_map
 from ..status import Status
 from ._problem import AbstractProblem
@@ -65,7 +66,7 @@ def grid_check(problem: AbstractProblem, result: Result, points: int = 200, *, p
     return out
 
 
-@eqx.filter_jit
+@program
 def _eval_many(problem, U):
     return jax.vmap(lambda u: _grid_point(problem, u))(U)
 

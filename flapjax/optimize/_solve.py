@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import dataclasses
-import time
+
 
 import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..compilation import program, timings
 from ..status import Status, status_names
 from ._problem import AbstractProblem, stack_problems
 from ._solver import SolverOptions, lagrangian, one_start, polish, solve_starts
@@ -22,18 +23,23 @@ class Result:
     """The optimum of a design problem and everything reported about it (host-side).
 
     Attributes:
-        problem: the problem solved. u, x: the optimum in box coordinates and SI.
-        design: ``{variable: value}`` (SI). objective, objective_initial: the physical
-        objective at the optimum and at the base design. multipliers: of (g, h) at the
-        optimum. constraints: ``{name: {value, limit, active, satisfied}}`` (normalised
-        constraints and bounds). sensitivities: ``{name: dF*/dθ}`` (SI) by the envelope
-        theorem, empty unless asked for. status: ``"ok"`` (verified KKT point, or a
-        feasible point when the polish is off), ``"not_converged"``, ``"infeasible"`` or
-        the model's own. verified: the KKT polish verified it. starts: per-start
-        objective, status, feasibility. evaluations: model evaluations (value and
-        gradient counted once; the polish counted per Jacobian column). wall_s,
-        compile_s: run and compile seconds. scale: the objective scale. sets: the
-        (at_lo, at_hi, active) masks. info: the problem's own report at the optimum.
+        problem: the problem solved.
+        u, x: the optimum in box coordinates and SI.
+        design: ``{variable: value}`` (SI).
+        objective, objective_initial: the physical objective at the optimum and at the base design.
+        multipliers: of (g, h) at the optimum.
+        constraints: ``{name: {value, limit, active, satisfied}}`` (normalised constraints and bounds).
+        sensitivities: ``{name: dF*/dθ}`` (SI) by the envelope theorem, empty unless asked for.
+        status: ``"ok"`` (verified KKT point, or a feasible point when the polish is off),
+            ``"not_converged"``, ``"infeasible"`` or the model's own.
+        verified: the KKT polish verified it.
+        starts: per-start objective, status, feasibility.
+        evaluations: model evaluations (value and gradient counted once; the polish counted per
+            Jacobian column).
+        wall_s, compile_s: run and compile seconds.
+        scale: the objective scale.
+        sets: the (at_lo, at_hi, active) masks.
+        info: the problem's own report at the optimum.
     """
 
     problem: AbstractProblem
@@ -63,7 +69,7 @@ class Result:
                 "starts": self.starts}
 
 
-@eqx.filter_jit
+@program
 def _evaluate_batch(problem, U):
     return jax.vmap(problem.evaluate_u)(U)
 
@@ -103,7 +109,7 @@ def start_points(problem: AbstractProblem, opts: SolverOptions, x0=None):
     return jnp.asarray(np.asarray(keep[:k]))
 
 
-@eqx.filter_jit
+@program
 def _objective_at(problem, u):
     return problem.evaluate_u(u).objective
 
@@ -133,7 +139,7 @@ def _pick(r, problem, scale, opts):
     return F, feasible, int(np.argmin(viol)), "infeasible"
 
 
-@eqx.filter_jit
+@program
 def _sensitivity_grad(problem, u, mult, scale):
     return eqx.filter_grad(lambda p: lagrangian(p, u, mult, scale))(problem)
 
@@ -171,22 +177,14 @@ def _constraints(problem, u, x, c, sets, opts):
     return out
 
 
-_COMPILED: dict = {}
-
-
-def _compiled(fn, args):
-    """``(compiled fn, compile seconds)``: compiled once per program (static structure and
-    shapes), so that the run time and the compile time are reported apart and a second
-    solve of a same-shaped problem compiles nothing."""
-    leaves, treedef = jax.tree_util.tree_flatten(args)
-    key = (fn, treedef, tuple((a.shape, str(a.dtype)) if eqx.is_array(a) else ("static", a) for a in leaves))
-    if key not in _COMPILED:
-        t0 = time.perf_counter()
-        if len(_COMPILED) >= 64:
-            _COMPILED.pop(next(iter(_COMPILED)))
-        _COMPILED[key] = fn.lower(*args).compile()
-        return _COMPILED[key], time.perf_counter() - t0
-    return _COMPILED[key], 0.0
+def _timed(fn, *args):
+    """``(host outputs, run seconds, compile seconds)`` of one :func:`~flapjax.compilation.program` call:
+    each program is traced and compiled once per static structure and shapes (and kept across
+    runs by the compilation cache), and its compile time is reported apart from the run time."""
+    with timings() as log:
+        out = fn(*args)
+    t = log[-1]
+    return jax.tree.map(np.asarray, out), t.run_s, t.trace_s + t.compile_s
 
 
 def solve(problem: AbstractProblem, opts: SolverOptions = SolverOptions(), *, u_starts=None, x0=None,
@@ -205,11 +203,7 @@ def solve(problem: AbstractProblem, opts: SolverOptions = SolverOptions(), *, u_
     """
     u0s = start_points(problem, opts, x0) if u_starts is None else jnp.asarray(u_starts, jnp.float64)
     scale = objective_scale(problem, u0s[0], opts)
-    args = (problem, u0s, jnp.asarray(scale), opts)
-    compiled, compile_s = _compiled(solve_starts, args)
-    t0 = time.perf_counter()
-    r = jax.tree.map(np.asarray, jax.block_until_ready(compiled(*args)))
-    wall = time.perf_counter() - t0
+    r, wall, compile_s = _timed(solve_starts, problem, u0s, jnp.asarray(scale), opts)
     return _finish(problem, r, u0s, scale, opts, sensitivities, wall, compile_s)
 
 
@@ -235,7 +229,7 @@ def _finish(problem, r, u0s, scale, opts, want_sens, wall, compile_s):
                   sets=sets, info=problem.info(x))
 
 
-@eqx.filter_jit
+@program
 def _solve_many(stacked, u0s, scales, opts):
     P, S = u0s.shape[:2]
     idx = jnp.repeat(jnp.arange(P), S)
@@ -248,7 +242,7 @@ def _solve_many(stacked, u0s, scales, opts):
     return jax.tree.map(lambda a: a.reshape(P, S, *a.shape[1:]), r)
 
 
-@eqx.filter_jit
+@program
 def _scales(stacked, u):
     v = jax.vmap(lambda p, uu: jnp.abs(p.evaluate_u(uu).objective))(stacked, u)
     return jnp.where(jnp.isfinite(v) & (v > 0), v, 1.0)
@@ -263,17 +257,13 @@ def solve_many(problems: list[AbstractProblem], opts: SolverOptions = SolverOpti
     stacked = stack_problems(problems)
     u0s = jnp.stack([start_points(p, opts) for p in problems])
     scales = _scales(stacked, u0s[:, 0]) if opts.scale_objective else jnp.ones(len(problems))
-    args = (stacked, u0s, scales, opts)
-    compiled, compile_s = _compiled(_solve_many, args)
-    t0 = time.perf_counter()
-    r = jax.tree.map(np.asarray, jax.block_until_ready(compiled(*args)))
-    wall = time.perf_counter() - t0
+    r, wall, compile_s = _timed(_solve_many, stacked, u0s, scales, opts)
     return [_finish(p, jax.tree.map(lambda a: a[i], r), u0s[i], float(scales[i]), opts, False, wall / len(problems),
                     compile_s / len(problems))
             for i, p in enumerate(problems)]
 
 
-@eqx.filter_jit
+@program
 def _polished(problem, u, mult, scale, sets, steps):
     u2, _, res = polish(problem, u, mult, scale, sets, steps)
     return problem.evaluate_u(u2).objective, res

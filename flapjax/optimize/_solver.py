@@ -21,6 +21,7 @@ import jax
 import jax.numpy as jnp
 import optax
 
+from ..compilation import program
 from ..linalg import gauss_solve
 from ..status import Status
 from ._problem import AbstractProblem
@@ -335,7 +336,7 @@ def one_start(problem: AbstractProblem, u0, scale, opts: SolverOptions) -> dict:
                 polished=ok, at_lo=sets[0], at_hi=sets[1], active=sets[2], evaluations=evals + polish_evals)
 
 
-@eqx.filter_jit
+@program
 def solve_starts(problem: AbstractProblem, u0s, scale, opts: SolverOptions) -> dict:
     """All starts of one problem in one compiled, vmapped program."""
     return jax.vmap(lambda u0: one_start(problem, u0, scale, opts))(u0s)

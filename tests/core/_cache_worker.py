@@ -1,0 +1,48 @@
+"""Run by tests/core/test_compilation.py in a fresh process: a few cached programs, results as JSON on stdout.
+
+usage: python _cache_worker.py SCALE [fsize_limit_bytes]
+"""
+
+import json
+import sys
+
+if len(sys.argv) > 2:  # simulate a full disk: writes beyond this size fail with EFBIG
+    import resource
+    import signal
+
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    lim = int(sys.argv[2])
+    resource.setrlimit(resource.RLIMIT_FSIZE, (lim, lim))
+
+import equinox as eqx  # noqa: E402
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+
+import flapjax  # noqa: E402,F401  (switches the cache on)
+from flapjax.compilation import cache_dir, program, timings  # noqa: E402
+
+
+class Spring(eqx.Module):
+    k: jax.Array
+    n: int = eqx.field(static=True)
+
+
+@program
+def energy(s: Spring, x, scale: float):
+    """A small program with a static Module field and a static float."""
+    return {"e": scale * 0.5 * s.k * jnp.sum(jnp.sin(x) ** s.n), "grad": jax.grad(lambda y: jnp.sum(jnp.sin(y) ** s.n))(x)}
+
+
+@program
+def solve(a):
+    """A program returning an equinox Module (its tree is stored beside the program)."""
+    return Spring(jnp.linalg.solve(a, jnp.ones(a.shape[0])), 3)
+
+
+scale = float(sys.argv[1])
+with timings() as log:
+    out = energy(Spring(jnp.asarray(2.0), 2), jnp.linspace(0.0, 1.0, 5), scale)
+    m = solve(jnp.eye(3) * 4.0)
+print(json.dumps({"e": float(out["e"]), "grad": [float(v) for v in out["grad"]], "solve": [float(v) for v in m.k],
+                  "n": m.n, "sources": [t.source for t in log], "trace_s": [t.trace_s for t in log],
+                  "cache": None if cache_dir() is None else str(cache_dir())}))

@@ -1,0 +1,118 @@
+"""The compilation cache (flapjax.compilation): reuse across processes, keys, and graceful failure.
+
+Each case runs tests/core/_cache_worker.py in fresh processes on its own cache folder and
+checks the results against numpy, the cache's sources (traced / disk) and stderr.
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+WORKER = Path(__file__).with_name("_cache_worker.py")
+
+
+def _run(cache, scale=1.0, *extra, env_extra=None):
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("FLAPJAX_", "PYTEST_"))}
+    env.update(JAX_PLATFORMS="cpu", FLAPJAX_CACHE_DIR=str(cache), **(env_extra or {}))
+    p = subprocess.run([sys.executable, str(WORKER), repr(scale), *map(str, extra)], env=env, capture_output=True,
+                       text=True, timeout=180)
+    assert p.returncode == 0, p.stderr[-2000:]
+    return json.loads(p.stdout.strip().splitlines()[-1]), [ln for ln in p.stderr.splitlines() if ln.strip()]
+
+
+def _expected(scale):
+    x = np.linspace(0.0, 1.0, 5)
+    return scale * 0.5 * 2.0 * np.sum(np.sin(x) ** 2), 2 * np.sin(x) * np.cos(x)
+
+
+def _check(out, scale):
+    e, g = _expected(scale)
+    assert out["e"] == pytest.approx(e, rel=1e-14)
+    np.testing.assert_allclose(out["grad"], g, rtol=1e-14)
+    np.testing.assert_allclose(out["solve"], [0.25] * 3, rtol=1e-15)
+    assert out["n"] == 3
+
+
+def test_second_process_traces_nothing_and_static_values_are_part_of_the_key(tmp_path):
+    first, err1 = _run(tmp_path)
+    _check(first, 1.0)
+    assert first["sources"] == ["traced", "traced"] and not err1
+    again, err2 = _run(tmp_path)
+    _check(again, 1.0)
+    assert again["sources"] == ["disk", "disk"] and again["trace_s"] == [0.0, 0.0] and not err2
+    # another static float is another program: traced anew, never served the first one's constant
+    other, _ = _run(tmp_path, 3.0)
+    _check(other, 3.0)
+    assert other["sources"] == ["traced", "disk"]
+    assert len(list((tmp_path / "programs").glob("*.bin"))) == 3
+
+
+def test_an_edited_source_is_another_program(tmp_path):
+    _run(tmp_path)
+    worker = tmp_path / "_cache_worker.py"
+    worker.write_text(WORKER.read_text().replace("0.5 * s.k", "0.25 * s.k"))  # the same function names, new code
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("FLAPJAX_", "PYTEST_"))}
+    env.update(JAX_PLATFORMS="cpu", FLAPJAX_CACHE_DIR=str(tmp_path))
+    p = subprocess.run([sys.executable, str(worker), "1.0"], env=env, capture_output=True, text=True, timeout=180)
+    out = json.loads(p.stdout.strip().splitlines()[-1])
+    assert out["e"] == pytest.approx(_expected(1.0)[0] / 2, rel=1e-14)
+    assert out["sources"][0] == "traced"
+
+
+def test_corrupted_entries_give_one_warning_and_correct_results(tmp_path):
+    _run(tmp_path)
+    for f in (tmp_path / "programs").glob("*.bin"):
+        data = bytearray(f.read_bytes())
+        data[-100] ^= 0xFF  # one flipped byte in the serialized program
+        f.write_bytes(bytes(data))
+    out, err = _run(tmp_path)
+    _check(out, 1.0)
+    assert out["sources"] == ["traced", "traced"]
+    assert len(err) == 1 and "unreadable" in err[0], err
+    for f in (tmp_path / "xla").glob("*"):
+        if f.is_file():
+            f.write_bytes(b"not a compiled program")
+    out, err = _run(tmp_path)
+    _check(out, 1.0)
+    assert len(err) == 1 and err[0].startswith("warning: compilation cache"), err
+
+
+def test_unusable_folder_compiles_without_the_cache(tmp_path):
+    blocker = tmp_path / "file"
+    blocker.write_text("a file, not a folder")
+    out, err = _run(blocker / "cache")
+    _check(out, 1.0)
+    assert out["cache"] is None and out["sources"] == ["uncached", "uncached"]
+    assert len(err) == 1 and "not usable" in err[0], err
+    if os.geteuid() != 0:  # root writes into read-only folders
+        ro = tmp_path / "ro"
+        (ro / "xla").mkdir(parents=True)
+        (ro / "programs").mkdir()
+        for d in (ro, ro / "xla", ro / "programs"):
+            d.chmod(0o500)
+        out, err = _run(ro)
+        _check(out, 1.0)
+        assert len(err) == 1, err
+
+
+def test_full_disk_gives_one_warning_and_correct_results(tmp_path):
+    # every write above 4 kB fails (EFBIG), as on a full disk: programs and compiled code alike
+    out, err = _run(tmp_path, 1.0, 4096)
+    _check(out, 1.0)
+    assert len(err) == 1 and err[0].startswith("warning: compilation cache"), err
+    # whatever was written before the disk filled up is whole: the next run reads it without a word
+    out, err = _run(tmp_path)
+    _check(out, 1.0)
+    assert not err
+
+
+def test_no_cache_switch(tmp_path):
+    out, err = _run(tmp_path, env_extra={"FLAPJAX_NO_CACHE": "1"})
+    _check(out, 1.0)
+    assert out["cache"] is None and out["sources"] == ["uncached", "uncached"] and not err
+    assert not (tmp_path / "programs").exists()
