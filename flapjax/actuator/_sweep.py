@@ -161,6 +161,9 @@ def _grid_start(values, f, fallback):
     return jnp.where(edge | ~ok, fallback, x)
 
 
+_predict_batch = jax.jit(jax.vmap(rz.predict))  # one program (eagerly, the vmapped theory is ~100 small ones)
+
+
 def characteristic_frequencies(
     s: System, V, result: SweepResult, opts: SimOptions = SimOptions(), *, iterations: int = 5, shrink: float = 4.0
 ) -> Characteristics:
@@ -179,7 +182,7 @@ def characteristic_frequencies(
     """
     W = int(jnp.shape(s.J_s)[0])
     V = jnp.broadcast_to(jnp.asarray(V, dtype=jnp.float64), (W,))
-    pred = jax.vmap(rz.predict)(s, V)
+    pred = _predict_batch(s, V)
     f = result.frequency_hz
     fn = pred.omega_n / _TWO_PI
     fp = pred.omega_p / _TWO_PI

@@ -40,6 +40,7 @@ from ._closed_loop import (
     clip_controls,
     closed_loop,
     feedback,
+    hover_closed_loop,
     linear_prediction_error,
     random_directions,
     recovery_metrics,
@@ -52,6 +53,6 @@ __all__ = ["LQRResult", "dare", "dlqr", "riccati_residual", "stein_solve", "smoo
            "spectral_radius", "INFEASIBLE_PENALTY", "UNBOUNDED_BOX", "LQRWeights", "WeightDesign", "design_weights",
            "lqr_gain", "lqr_objective", "reduce_system", "reduction", "scale_system", "unscale_gain",
            "weight_baseline", "weight_options", "weight_problem", "weights_from_theta", "PERTURBATIONS", "basin",
-           "clip_controls", "closed_loop", "feedback", "linear_prediction_error", "random_directions",
+           "clip_controls", "closed_loop", "feedback", "hover_closed_loop", "linear_prediction_error", "random_directions",
            "recovery_metrics", "scaled_error", "CONTROL_TABLES", "KIND", "control_schema", "load_config",
            "README_FILES", "STATE_NAMES", "U_NAMES", "limit_cycle", "run"]

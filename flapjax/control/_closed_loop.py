@@ -4,7 +4,10 @@ Each wingbeat starts at the Poincare section, where the six time segments
 ``u_k = clip(u* - K P_r (x_k - x*))`` are set and held for the wingbeat (eq. (5) of the
 paper, ``u_k = u* + K dx_k`` with the sign folded into K here). :func:`clip_controls`
 keeps all eight segments within relative limits; :func:`closed_loop` runs one
-perturbation (host loop), :func:`basin` a vmapped batch; :func:`recovery_metrics` and
+perturbation on any map (host loop, the reference), :func:`hover_closed_loop` a batch of
+perturbations on the hover model in one compiled program (``lax.scan`` over the wingbeats,
+vmapped over the initial states), :func:`basin` the recovered fraction of random
+perturbations on it; :func:`recovery_metrics` and
 :func:`linear_prediction_error` read off the recovery and the linear prediction.
 """
 
@@ -16,10 +19,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from ..compilation import program
 from ..status import Status
 
-__all__ = ["PERTURBATIONS", "clip_controls", "feedback", "closed_loop", "scaled_error", "recovery_metrics",
-           "linear_prediction_error", "basin", "random_directions"]
+__all__ = ["PERTURBATIONS", "clip_controls", "feedback", "closed_loop", "hover_closed_loop", "scaled_error",
+           "recovery_metrics", "linear_prediction_error", "basin", "random_directions"]
 
 # name -> (state index, label); yaw, lateral, vertical and forward act on rates/velocities
 # because yaw, x, y, z positions are neutral (not regulated in the reduced state).
@@ -31,6 +35,7 @@ PERTURBATIONS = {
     "vertical_velocity": (8, "vertical velocity z_dot"),
     "forward_velocity": (6, "forward velocity x_dot"),
 }
+"""Perturbation name -> (state index, label) of the recovery tests (yaw, x, y, z act on rates: their positions are neutral)."""
 
 
 def clip_controls(u, u_star, lo: float, hi: float):
@@ -133,34 +138,83 @@ def linear_prediction_error(Acl, sim: dict, x_star, P, scale_r, beats: int = 5) 
     return dict(max_error_rel=float(max(errs)) if errs else None, errors=errs, beats=len(errs))
 
 
-def basin(step_batch: Callable, x_star, u_star, K, P, scale_r, directions, sizes, n_beats: int, lo: float,
-          hi: float, *, fraction: float = 0.01) -> list[dict]:
-    """Fraction of random perturbations recovered, per size.
+@program
+def _hover_scan(p, x_star, u_star, K, P, X0, n_beats: int, lo: float, hi: float, steps: int, k: int):
+    from ..hover import wingbeat
+
+    Kp = K @ P
+
+    def one(x0):
+        def beat(carry, _):
+            x, st = carry
+            ur = u_star - Kp @ (x - x_star)
+            u, sat = clip_controls(ur, u_star, lo, hi)
+            y, _, _, s = wingbeat(p, x, u, steps=steps, k=k)
+            s = jnp.where(jnp.all(jnp.isfinite(y)), s, jnp.int32(Status.UNSTABLE))
+            live = st == Status.OK  # after a failed wingbeat the state is held (the host loop stops there)
+            x1 = jnp.where(live, y, x)
+            st1 = jnp.where(live, jnp.maximum(st, s), st).astype(jnp.int32)
+            return (x1, st1), (x1, u, ur, sat, st1)
+
+        _, (xs, us, urs, sats, sts) = jax.lax.scan(beat, (x0, jnp.int32(Status.OK)), None, length=n_beats)
+        return jnp.concatenate([x0[None], xs]), us, urs, sats, sts
+
+    return jax.vmap(one)(X0)
+
+
+def hover_closed_loop(p, x_star, u_star, K, P, X0, n_beats: int, lo: float, hi: float, *, steps: int, k: int = 1):
+    """:func:`closed_loop` on the hover Poincare map for a batch of initial states, in one program.
+
+    The wingbeats are a ``lax.scan`` (one compiled wingbeat, not ``n_beats``), vmapped over
+    the initial states; each run is cut after its first failed wingbeat, as the host loop.
 
     Arguments:
-        step_batch: vmapped map ``(X [b, 12], U [b, 6]) -> (X_next, status [b])``.
-        directions: [b, 12] perturbation directions (unit scaled norm in reduced coordinates);
-            ``x0 = x* + size * direction``.
-        sizes: perturbation sizes (scaled norm).
+        p: :class:`flapjax.hover.HoverParams`; x_star, u_star: the limit cycle; K: gain
+            [6, r] on the reduced state ``P (x - x*)``; X0: initial states [b, 12];
+        n_beats: wingbeats; lo, hi: relative segment limits (:func:`clip_controls`);
+        steps, k: the limit cycle's discretisation.
+
+    Returns:
+        a list of b dicts as :func:`closed_loop` returns.
+    """
+    f = jnp.float64
+    out = _hover_scan(p, jnp.asarray(x_star, f), jnp.asarray(u_star, f), jnp.asarray(K, f), jnp.asarray(P, f),
+                      jnp.asarray(X0, f), int(n_beats), float(lo), float(hi), int(steps), int(k))
+    xs, us, urs, sats, sts = (np.asarray(a) for a in out)
+    runs = []
+    for i in range(xs.shape[0]):
+        bad = np.flatnonzero(sts[i] != Status.OK)
+        n = int(bad[0]) + 1 if bad.size else int(n_beats)
+        runs.append(dict(x=xs[i, :n + 1], u=us[i, :n], u_raw=urs[i, :n], saturated=sats[i, :n].astype(bool),
+                         status=int(sts[i, n - 1]) if n else int(Status.OK)))
+    return runs
+
+
+def basin(p, x_star, u_star, K, P, scale_r, directions, sizes, n_beats: int, lo: float, hi: float, *,
+          steps: int, k: int = 1, fraction: float = 0.01) -> list[dict]:
+    """Fraction of random perturbations recovered, per size (one :func:`hover_closed_loop` batch).
+
+    Arguments:
+        p, x_star, u_star, K, P, lo, hi, steps, k: as :func:`hover_closed_loop`;
+        scale_r: the state scale of the reduced coordinates; directions: [b, 12] perturbation
+        directions (unit scaled norm in reduced coordinates), ``x0 = x* + size * direction``;
+        sizes: perturbation sizes (scaled norm); n_beats: wingbeats.
 
     A sample is recovered when its status stays OK and its scaled reduced error after
     ``n_beats`` is below ``fraction`` of the initial one.
     """
-    clip_b = jax.jit(jax.vmap(lambda u: clip_controls(u, u_star, lo, hi)))
-    Kp = jnp.asarray(K) @ jnp.asarray(P)
+    D = np.asarray(directions)
+    sizes = [float(s) for s in sizes]
+    X0 = np.concatenate([np.asarray(x_star)[None] + s * D for s in sizes])
+    runs = hover_closed_loop(p, x_star, u_star, K, P, X0, n_beats, lo, hi, steps=steps, k=k)
     out = []
-    for s in sizes:
-        X = jnp.asarray(np.asarray(x_star)[None] + float(s) * np.asarray(directions))
-        st = np.zeros(X.shape[0], np.int32)
-        for _ in range(int(n_beats)):
-            U = jnp.asarray(u_star)[None] - (X - jnp.asarray(x_star)[None]) @ Kp.T
-            U, _ = clip_b(U)
-            X, s_ = step_batch(X, U)
-            st = np.maximum(st, np.asarray(s_))
-        Xn = np.asarray(X)
-        e = scaled_error(Xn, x_star, P, scale_r) / float(s)
-        ok = (st == Status.OK) & np.all(np.isfinite(Xn), axis=1) & (e < fraction)
-        out.append(dict(size=float(s), samples=int(X.shape[0]), recovered_fraction=float(np.mean(ok))))
+    for j, s in enumerate(sizes):
+        ok = []
+        for r in runs[j * len(D):(j + 1) * len(D)]:
+            xn = r["x"][-1]
+            good = r["status"] == Status.OK and len(r["x"]) == int(n_beats) + 1 and bool(np.all(np.isfinite(xn)))
+            ok.append(good and float(scaled_error(xn[None], x_star, P, scale_r)[0]) / s < fraction)
+        out.append(dict(size=s, samples=len(D), recovered_fraction=float(np.mean(ok))))
     return out
 
 

@@ -12,6 +12,7 @@ __all__ = ["KIND", "CONTROL_TABLES", "control_schema", "load_config"]
 
 # the tables of configs/control.toml that are not hover-model tables
 CONTROL_TABLES = ("control", "optimiser", "recovery", "basin")
+"""The tables of ``configs/control.toml`` that are not hover-model tables."""
 
 _TABLES = {
     "control": {
@@ -75,6 +76,7 @@ def _check(values: dict, file) -> None:
 
 KIND = Kind("control", control_schema, defaults=("vejdani2022", "control"),
             tables=CONTROL_TABLES + tuple(HOVER_SCHEMA), check=_check, design=True)
+"""The ``control`` config kind: the hover tables plus :data:`CONTROL_TABLES` (a design kind)."""
 
 
 def load_config(path=None) -> Config:

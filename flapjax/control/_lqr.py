@@ -153,7 +153,10 @@ def dlqr(A, B, Q, R, *, max_iter: int = 100, tol: float = 1e-15) -> LQRResult:
     batched: leading axes of A, B, Q, R are vmapped over (all four must share them).
 
     Arguments:
-        A (..., n, n), B (..., n, m), Q (..., n, n) symmetric PSD, R (..., m, m) symmetric PD.
+        A: (..., n, n).
+        B: (..., n, m).
+        Q: (..., n, n), symmetric positive semi-definite.
+        R: (..., m, m), symmetric positive definite.
         max_iter, tol: SDA iteration limit and relative step tolerance.
 
     Returns:

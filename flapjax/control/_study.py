@@ -13,7 +13,9 @@ import numpy as np
 __all__ = ["run", "limit_cycle", "README_FILES", "STATE_NAMES", "U_NAMES"]
 
 STATE_NAMES = ["x", "y", "z", "roll", "pitch", "yaw", "x_dot", "y_dot", "z_dot", "roll_dot", "pitch_dot", "yaw_dot"]
+"""Names of the 12 body states (positions, angles, their rates)."""
 U_NAMES = ["t_R1", "t_R2", "t_R3", "t_R4", "t_L1", "t_L3"]
+"""Names of the six time segments of the split-cycle control u (s)."""
 
 README_FILES = {
     "summary.json": "spectral radius before/after, weights q, r and gain K, the standard design keys (problem, "
@@ -27,6 +29,7 @@ README_FILES = {
     "recovery_errors.png": "scaled reduced-state error per wingbeat, per perturbation",
     "basin.png": "fraction of random perturbations recovered vs size",
 }
+"""What each file of a ``flapjax control`` output folder is (its README.txt)."""
 
 
 def limit_cycle(config, params=None):
@@ -188,13 +191,10 @@ def run(config=None):
         radii, weights, gain, baseline, recoveries, basin), ``gain.json`` and the figures;
         ``data`` holds the weight design, the systems and the simulations.
     """
-    import equinox as eqx
-    import jax
     import jax.numpy as jnp
 
     from ..config import resolve
-    from ..hover import NEUTRAL_STATES, neutral_directions, params_from_config, poincare_jacobians, \
-        poincare_map, state_scale, wingbeat
+    from ..hover import NEUTRAL_STATES, neutral_directions, params_from_config, poincare_jacobians, state_scale
     from ..progress import info, progress
     from ..status import Status, count_status
     from ..study import Study
@@ -246,13 +246,18 @@ def run(config=None):
     Acl = Ar - Br @ K
     eig1 = np.linalg.eigvals(Acl)
 
-    step = lambda x, u: poincare_map(p, x, u, steps, k)  # noqa: E731
     lo, hi = rc["segment_min"], rc["segment_max"]
+    # every recovery run (and the small linear check) in one batched closed-loop program
+    names = list(CL.PERTURBATIONS)
+    X0 = np.repeat(np.asarray(x_star, dtype=float)[None], len(names) + 1, axis=0)
+    for i, name in enumerate(names):
+        X0[i, CL.PERTURBATIONS[name][0]] += rc[name]
+    X0[-1, 4] += rc["linear_check_pitch"]
+    runs = CL.hover_closed_loop(p, x_star, u_star, K, P, X0, max(int(rc["wingbeats"]), 5), lo, hi, steps=steps, k=k)
     recovery, errors, sims = [], {}, {}
-    for name, (idx, _) in CL.PERTURBATIONS.items():
-        x0 = np.array(x_star, dtype=float)
-        x0[idx] += rc[name]
-        sim = CL.closed_loop(step, x_star, u_star, K, P, x0, rc["wingbeats"], lo, hi)
+    for i, name in enumerate(names):
+        idx = CL.PERTURBATIONS[name][0]
+        sim = runs[i]
         met = CL.recovery_metrics(sim, x_star, u_star, P, scale_r)
         recovery.append(dict(perturbation=name, size=rc[name], state_index=idx,
                              wingbeats_to_1pct=met["wingbeats_to_1pct"],
@@ -260,9 +265,8 @@ def run(config=None):
                              saturated_beats=met["saturated_beats"], status=Status(sim["status"]).name.lower()))
         errors[name] = met["errors"]
         sims[name] = sim
-    x0 = np.array(x_star, dtype=float)
-    x0[4] += rc["linear_check_pitch"]
-    sim_s = CL.closed_loop(step, x_star, u_star, K, P, x0, 5, lo, hi)
+    sim_s = {key: v[:6] if key == "x" else v[:5] for key, v in runs[-1].items() if key != "status"}
+    sim_s["status"] = runs[-1]["status"]
     lin = CL.linear_prediction_error(Acl, sim_s, x_star, P, scale_r, beats=5)
     lin.update(size=rc["linear_check_pitch"], saturated=bool(np.any(sim_s["saturated"])))
     bar.update(1)
@@ -270,10 +274,9 @@ def run(config=None):
     basin_rows, basin_s = [], None
     if bc["samples"] > 0:
         t0 = time.perf_counter()
-        step_b = eqx.filter_jit(jax.vmap(lambda x, u: wingbeat(p, x, u, steps=steps, k=k)[::3]))
         D = CL.random_directions(bc["samples"], free, scale_r, seed=bc["seed"])
-        basin_rows = CL.basin(step_b, x_star, u_star, K, P, scale_r, D, bc["sizes"], bc["wingbeats"], lo, hi,
-                              fraction=bc["tolerance"])
+        basin_rows = CL.basin(p, x_star, u_star, K, P, scale_r, D, bc["sizes"], bc["wingbeats"], lo, hi,
+                              steps=steps, k=k, fraction=bc["tolerance"])
         basin_s = time.perf_counter() - t0
     bar.update(1)
 

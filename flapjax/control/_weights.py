@@ -42,7 +42,9 @@ __all__ = ["reduction", "reduce_system", "scale_system", "unscale_gain", "weight
            "INFEASIBLE_PENALTY", "UNBOUNDED_BOX"]
 
 INFEASIBLE_PENALTY = 10.0  # objective value where the DARE has no stabilising solution
+"""Objective value where the DARE has no stabilising solution."""
 UNBOUNDED_BOX = 20.0  # the box |theta_i| <= this stands in for "unbounded" (log_weight_bound <= 0)
+"""The box |theta_i| <= this stands in for unbounded log-weights (``log_weight_bound <= 0``)."""
 
 
 # ----------------------------------------------------------------------------- reduction
@@ -154,6 +156,7 @@ class LQRWeights(AbstractProblem):
         return tuple(f"log_q{i + 1}" for i in range(n)) + tuple(f"log_r{j + 1}" for j in range(m))
 
     def evaluate(self, x) -> Evaluation:
+        """The smooth (or, with ``smooth=False``, exact) closed-loop spectral radius at log-weights ``x``."""
         val, (exact, status) = lqr_objective(x, self.A, self.B, self.sharpness)
         return Evaluation(objective=val if self.smooth else exact, inequality=jnp.zeros((0,)),
                           equality=jnp.zeros((0,)), status=jnp.asarray(status, jnp.int32), report=exact)
@@ -168,6 +171,7 @@ class LQRWeights(AbstractProblem):
         return dataclasses.replace(self, sharpness=s0 * (s1 / s0) ** jnp.asarray(t, jnp.float64))
 
     def info(self, x) -> dict:
+        """Weights q, r, the gain K and the exact spectral radius at log-weights ``x`` (NumPy)."""
         x = jnp.asarray(x, jnp.float64)
         res = lqr_gain(x, self.A, self.B)
         n = self.A.shape[0]
