@@ -1,6 +1,6 @@
-"""Benchmark of the Table I frequency sweep; same as ``flapjax bench``.
+"""The benchmark of every subsystem; same as ``flapjax bench``.
 
-    python benchmarks/sweep.py [--json] [--scipy-points N] [--max-wings N]
+    python benchmarks/sweep.py [--json] [--only CASES] [--quick] [--scipy-points N] [--max-wings N]
 """
 
 import sys

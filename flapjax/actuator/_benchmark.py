@@ -96,17 +96,20 @@ def run_benchmark(*, scipy_points: int = 6, scaling=(10, 100, 1000, 10000), prog
     n_bad = int((np.asarray(res.sim.status) != 0).sum() + (np.asarray(ref.sim.status) != 0).sum())
     log(f"max relative error against the converged transient: {max_rel_err:.2e} ({n_bad} non-ok elements)")
 
-    rng = np.random.default_rng(1)
-    pick = rng.choice(points, size=scipy_points, replace=False)
-    t = time.perf_counter()
-    sp_err = []
-    for k in bar(pick, desc="scipy baseline", unit="pt") if progress else pick:
-        i, j = divmod(int(k), F)
-        amp = scipy_baseline_point(jax.tree.map(lambda x: x[i], s), V, 2 * np.pi * float(f[j]))
-        sp_err.append(abs(amp / float(res.sim.amplitude_rad[i, j]) - 1))
-    scipy_pp = (time.perf_counter() - t) / scipy_points
-    speedup = scipy_pp / (warm / points)
-    log(f"scipy baseline: {scipy_pp:.3f} s per point (its amplitude differs by up to {max(sp_err):.1e}); speed-up {speedup:.0f}x")
+    scipy_pp = speedup = None
+    if scipy_points > 0:
+        rng = np.random.default_rng(1)
+        pick = rng.choice(points, size=scipy_points, replace=False)
+        t = time.perf_counter()
+        sp_err = []
+        for k in bar(pick, desc="scipy baseline", unit="pt") if progress else pick:
+            i, j = divmod(int(k), F)
+            amp = scipy_baseline_point(jax.tree.map(lambda x: x[i], s), V, 2 * np.pi * float(f[j]))
+            sp_err.append(abs(amp / float(res.sim.amplitude_rad[i, j]) - 1))
+        scipy_pp = (time.perf_counter() - t) / scipy_points
+        speedup = scipy_pp / (warm / points)
+        log(f"scipy baseline: {scipy_pp:.3f} s per point (its amplitude differs by up to {max(sp_err):.1e}); "
+            f"speed-up {speedup:.0f}x")
 
     # gradient of the summed mean lift w.r.t. every wing's K_s, N_g, R_w, c̄
     wings = p.wings
