@@ -158,15 +158,25 @@ def run_chunked(
     if chunk_size < 1:
         raise ValueError(f"chunk_size must be >= 1, got {chunk_size}")
     total = -(-n_items // chunk_size)
+    from .sharding import all_processes_agree, is_primary
+
+    writer = is_primary()  # under jax.distributed, process 0 alone writes (every process computes)
+    saved = [False] * total
     if folder is not None:
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
-        _manifest(folder, key, n_items, chunk_size, total)
-        for stale in folder.glob(".chunk-*.tmp"):  # a chunk whose write was interrupted
-            try:
-                stale.unlink()
-            except OSError:  # pragma: no cover
-                pass
+        _manifest(folder, key, n_items, chunk_size, total, write=writer)
+        if writer:
+            for stale in folder.glob(".chunk-*.tmp"):  # a chunk whose write was interrupted
+                try:
+                    stale.unlink()
+                except OSError:  # pragma: no cover
+                    pass
+        # every process decides from the same view, taken before anything is computed
+        saved = [chunk_path(folder, i).exists() for i in range(total)]
+        if not all_processes_agree(np.array(saved)):
+            raise ConfigError(folder, "--out", "the processes of this multi-process run see different saved chunks; "
+                                               "--out must be a folder every process shares")
     from .progress import progress as bar
 
     parts: list[dict] = []
@@ -175,10 +185,10 @@ def run_chunked(
         for i in range(total):
             start, stop = i * chunk_size, min((i + 1) * chunk_size, n_items)
             path = chunk_path(folder, i) if folder is not None else None
-            arrays = _load(path, stop - start) if path is not None and path.exists() else None
+            arrays = _load(path, stop - start) if path is not None and saved[i] else None
             if arrays is None:
                 arrays = _check_output(compute(start, stop), stop - start, i)
-                if path is not None:
+                if path is not None and writer:
                     _save_atomic(path, arrays)
                 computed += 1
             else:
