@@ -145,6 +145,7 @@ class Field:
     required: bool = False
 
     def parse(self, value, *, file, key):
+        """Check and convert one given value to SI (raises :class:`ConfigError` naming ``file`` and ``key``)."""
         if self.kind is str:
             if not isinstance(value, str):
                 raise ConfigError(file, key, f"expected a string, got {value!r}")
@@ -330,6 +331,7 @@ class Kind:
     design: bool = False
 
     def get_schema(self) -> dict:
+        """The kind's schema dict (calling ``schema`` where it is a callable)."""
         return self.schema() if callable(self.schema) else self.schema
 
 
@@ -338,8 +340,10 @@ class Config:
     """A resolved config: every key present, in SI (defaults converted like given values).
 
     Attributes:
-        kind: its :class:`Kind` name. values: the nested dict. file: the file it came from
-        (for messages and provenance; the shipped default when none was given).
+        kind: its :class:`Kind` name.
+        values: the nested dict.
+        file: the file it came from (for messages and provenance; the shipped default when
+            none was given).
     """
 
     kind: str
@@ -466,3 +470,91 @@ def detect_kind(raw: dict, file, among: tuple[str, ...] | None = None) -> str:
         return covering[0][1]
     raise ConfigError(file, None, f"cannot tell which command this config is for (top-level tables "
                       f"{sorted(keys)}); pass --command {names}")
+
+
+def _md_text(text: str) -> str:
+    """``text`` for a markdown table cell: ``*`` outside code spans escaped (``N*m`` is not emphasis)."""
+    parts = re.split(r"(`[^`]*`)", text)
+    return "".join(p if p.startswith("`") else p.replace("*", "\\*") for p in parts)
+
+
+def reference_markdown(kind: str, tables: tuple[str, ...] | None = None) -> str:
+    """The config reference of a kind as a markdown table (the docs' guide pages are built from it).
+
+    One row per leaf of the kind's schema (arrays of tables as ``wings[].key``): the key, the unit
+    of a bare number (``deg → rad``: given in deg, held in rad), the value a file that omits the key
+    gets (the kind's shipped TOMLs merged in order, else the schema default; arrays of tables are
+    replaced whole, so their keys show the schema default), the allowed values or bounds (bounds in
+    the held unit), and the field's description.
+
+    Arguments:
+        kind: a registered kind (:func:`kinds`).
+        tables: only these top-level tables, in this order (default: all, in schema order).
+
+    Returns:
+        The table as markdown text (header, separator, rows), ending in a newline.
+    """
+    k = get_kind(kind)
+    schema = k.get_schema()
+    shipped: dict = {}
+    for stem in k.defaults:
+        shipped = deep_merge(shipped, load_toml(default_config_path(stem)))
+    if tables is None:
+        tables = tuple(schema)
+
+    def show(v) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, float):
+            return f"{v:g}"
+        if isinstance(v, str):
+            return json.dumps(v, ensure_ascii=False)
+        if isinstance(v, list):
+            return "[" + ", ".join(show(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return "{}" if not v else "{" + ", ".join(f"{_bare(str(a))} = {show(b)}" for a, b in v.items()) + "}"
+        return "–" if v is None else str(v)
+
+    def num(x) -> str:
+        return str(int(x)) if float(x).is_integer() and abs(x) < 1e12 else f"{x:g}"
+
+    def allowed(f: Field) -> str:
+        u = f" {f.si or f.unit}" if (f.si or f.unit) and " or " not in (f.si or f.unit) else ""
+        parts = []
+        if f.choices is not None:
+            parts.append(" \\| ".join(show(c) for c in f.choices))
+        if f.positive:
+            parts.append("> 0")
+        if f.nonnegative:
+            parts.append("≥ 0")
+        if f.min is not None:
+            parts.append(f"≥ {num(f.min)}{u}")
+        if f.max is not None:
+            parts.append(f"≤ {num(f.max)}{u}")
+        return ", ".join(parts)
+
+    def rows(sub: dict, raw, prefix: str, in_array: bool):
+        for name, spec in sub.items():
+            key = prefix + name
+            given = raw.get(name) if isinstance(raw, dict) else None
+            if isinstance(spec, Field):
+                unit = spec.unit or "–"
+                if spec.si and spec.si != spec.unit:
+                    unit = f"{unit} → {spec.si}"
+                if spec.required:
+                    default = "required"
+                else:
+                    default = show(given if (given is not None and not in_array) else spec.default)
+                shown = f"`{default}`" if default not in ("–", "required") else default
+                cells = [f"`{key}`", unit.replace("*", "\\*"), shown, allowed(spec).replace("*", "\\*"),
+                         _md_text(spec.doc)]
+                yield "| " + " | ".join(c.replace("|", "\\|") if i != 3 else c for i, c in enumerate(cells)) + " |"
+            elif isinstance(spec, list):
+                yield from rows(spec[0], None, key + "[].", True)
+            else:
+                yield from rows(spec, given, key + ".", in_array)
+
+    lines = ["| key | unit | default | allowed | meaning |", "| --- | --- | --- | --- | --- |"]
+    for t in tables:
+        lines.extend(rows({t: schema[t]}, shipped, "", False))
+    return "\n".join(lines) + "\n"

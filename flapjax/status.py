@@ -14,6 +14,7 @@ __all__ = ["Status", "status_names", "count_status", "combine"]
 
 
 class Status(enum.IntEnum):
+    """Per-element status codes, worst last: ``OK``, ``NOT_CONVERGED``, ``MAX_STEPS``, ``UNSTABLE``, ``INFEASIBLE``."""
     OK = 0
     NOT_CONVERGED = 1  # steady state / Newton / limit cycle not reached
     MAX_STEPS = 2  # ODE solver hit its step limit or failed

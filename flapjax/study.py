@@ -22,12 +22,17 @@ class Study:
     """A finished run of one subsystem.
 
     Attributes:
-        kind: the config kind / command that made it. title: one line for README.txt.
-        summary: the ``summary.json`` content (without provenance). tables: ``{file.csv:
-        {column: values}}``. files: ``{file.json: object}``. figures: ``{file.png:
-        callable(path)}`` drawing one figure each. readme: ``{file: what it is}``.
-        config: the resolved :class:`~flapjax.config.Config`. headline: the one line the
-        CLI prints. status: ``"ok"`` or why not. data: in-memory results for Python use.
+        kind: the config kind / command that made it.
+        title: one line for README.txt.
+        summary: the ``summary.json`` content (without provenance).
+        tables: ``{file.csv: {column: values}}``.
+        files: ``{file.json: object}``.
+        figures: ``{file.png: callable(path)}`` drawing one figure each.
+        readme: ``{file: what it is}``.
+        config: the resolved :class:`~flapjax.config.Config`.
+        headline: the one line the CLI prints.
+        status: ``"ok"`` or why not.
+        data: in-memory results for Python use.
     """
 
     kind: str

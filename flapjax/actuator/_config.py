@@ -99,6 +99,7 @@ SCHEMA = {
     },
     "wings": [WING_SCHEMA],
 }
+"""The ``sweep`` kind's schema: the tables of ``configs/zhang2017.toml`` (units, bounds, defaults)."""
 
 _TABLE_KEYS = ("span", "chord", "r2", "r3", "inertia")
 _PLANFORM_KEYS = ("span", "chord", "shape_p", "shape_q", "areal_density")
@@ -224,8 +225,10 @@ def _check(values: dict, file) -> None:
 
 # top-level tables that identify a sweep config (``flapjax config show``, ``detect_kind``)
 CONFIG_TABLES = ("wings", "actuator", "drive", "frequency", "air", "aero", "simulation", "meta")
+"""Top-level tables that identify a sweep config (``flapjax config show``, :func:`flapjax.config.detect_kind`)."""
 
 KIND = Kind("sweep", SCHEMA, defaults=("zhang2017",), tables=CONFIG_TABLES, check=_check, prepare=_prepare)
+"""The ``sweep`` config kind, registered with the one loader (:func:`flapjax.config.load`)."""
 
 
 def problem_from_config(config: Config) -> Problem:

@@ -22,6 +22,7 @@ __all__ = ["fig7d", "fig8", "fig9", "fig11cd", "figures", "save_all"]
 
 
 def fig8(study):
+    """Zhang & Deng Fig. 8: amplitude, velocity amplitude and mean lift against drive frequency, simulated and eq. (31), one column per wing."""
     names = study.problem.names
     W = len(names)
     fig, axes = plt.subplots(3, W, figsize=(2.6 * W, 7.5), sharex=True, squeeze=False)
@@ -66,6 +67,7 @@ def _per_wing(ax, rows, series, ylabel):
 
 
 def fig9(study):
+    """Zhang & Deng Fig. 9: characteristic frequencies (a) and the lifts at them (b), per wing."""
     rows = study.wings()
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
     _per_wing(a, rows, [("natural freq. (theory)", "f_natural_hz", "ks-"), ("peak freq. (sim.)", "f_peak_amplitude_hz", "bo-"),
@@ -82,6 +84,7 @@ def fig9(study):
 
 
 def fig11cd(study):
+    """Zhang & Deng Fig. 11(c)/(d): the simulated peak frequency against the corrected (eqs. (31)+(34)) and linear predictions."""
     fig, ax = plt.subplots(figsize=(6, 4))
     _per_wing(ax, study.wings(), [("simulated peak", "f_peak_amplitude_hz", "ko-"),
                                   ("corrected, eqs. (31)+(34)", "f_peak_corrected_hz", "rs--"),
@@ -93,6 +96,7 @@ def fig11cd(study):
 
 
 def fig7d(study):
+    """Zhang & Deng Fig. 7(d): predicted and simulated amplitude at ω_n (eq. (38)) and at the peak frequency."""
     rows = study.wings()
     fig, (a, b) = plt.subplots(2, 1, figsize=(6, 6), sharex=True)
     _per_wing(a, rows, [("simulated", "amplitude_at_natural_deg", "ko-"),

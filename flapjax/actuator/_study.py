@@ -48,10 +48,12 @@ SUMMARY_WING_KEYS = (
     "lift_at_peak_amplitude_N",
     "status",
 )
+"""Keys of each per-wing row of the sweep's ``summary.json`` (characteristic frequencies, simulated and predicted)."""
 
 _HZ = 1.0 / (2 * np.pi)
 
 DEFAULT_CHUNK_SIZE = 512
+"""(wing, frequency) points per chunk of a sweep (one saved file and one compiled program)."""
 _STATE_FIELDS = tuple(f.name for f in dataclasses.fields(SteadyState))
 
 

@@ -126,6 +126,7 @@ DESIGN_SCHEMA = {
         "lift_min": Field(float, 0.0, unit="N", nonnegative=True, doc="mean lift ≥ target (0: off; required for min_power)"),
     },
 }
+"""The ``[design]`` table: objective, variables with bounds, constraints, multi-start and checks."""
 
 SWEEP_SCHEMA = {
     "chunk_size": Field(int, 2048, min=1, max=1_000_000, doc="designs per chunk (one file each)"),
@@ -136,6 +137,7 @@ SWEEP_SCHEMA = {
     "zip": PathTable(default={}, doc="one zipped axis of the product: path = [values] (equal lengths)"),
     "random": PathTable(default={}, shape="range", doc="random designs: path = [low, high]"),
 }
+"""The ``[sweep]`` table: product grid, zipped axis and random designs of parameter paths."""
 
 
 def _schema():
@@ -201,6 +203,7 @@ KIND = C.Kind(
     prepare=act.KIND.prepare,
     design=True,
 )
+"""The ``design`` config kind: a resonant-actuator config plus ``[design]`` and ``[sweep]``."""
 
 
 @dataclasses.dataclass
@@ -231,6 +234,7 @@ class DesignConfig:
         return self.config.file
 
     def wing_index(self) -> int:
+        """Index of the ``[design]`` wing among the config's wings (the first when none is named)."""
         return _wing_index(self.design["wing"], self.problem.names, self.source)
 
     def current_max(self) -> float:

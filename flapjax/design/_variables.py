@@ -31,6 +31,7 @@ class DesignVariables(eqx.Module):
 
     @classmethod
     def from_base(cls, wing: Wing, actuator: Actuator, amplitude) -> "DesignVariables":
+        """The five variables (K_s, N_g, R_w, c̄, drive amplitude) of a wing and actuator."""
         return cls(*(jnp.asarray(a, jnp.float64) for a in (actuator.spring.stiffness_N_m_rad, actuator.gear.ratio, wing.span_m, wing.chord_m, amplitude)))
 
 

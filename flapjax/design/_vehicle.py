@@ -112,6 +112,7 @@ PARAMETERS: dict[str, Parameter] = {
         Parameter("aero.angle_of_attack", lambda v: v.aero.alpha_deg, "deg", None, _any, "angle of attack α (kept in degrees)"),
     ]
 }
+"""Every designable or sweepable parameter by its dotted config path (unit, getter, setter, meaning)."""
 
 
 def parameter(path: str) -> Parameter:
@@ -166,6 +167,7 @@ class VehicleMetrics(eqx.Module):
 
 
 METRIC_NAMES = tuple(f.name for f in dataclasses.fields(VehicleMetrics) if f.name != "status")
+"""Fields of :class:`VehicleMetrics` (less ``status``): the steady-state metrics of a vehicle."""
 
 
 def _analytic(s, V, Omega):

@@ -54,6 +54,7 @@ SCHEMA = {
         "points_per_interval": Field(int, 40, positive=True, doc="plot samples per kinematic sub-interval"),
     },
 }
+"""The ``hover`` kind's schema: the tables of ``configs/vejdani2022.toml`` (Vejdani et al. Table 1)."""
 
 
 def check_config(values: dict, file=None) -> None:
@@ -66,6 +67,7 @@ def check_config(values: dict, file=None) -> None:
 
 
 KIND = Kind("hover", SCHEMA, defaults=("vejdani2022",), tables=tuple(SCHEMA), check=check_config)
+"""The ``hover`` config kind, registered with the one loader."""
 
 
 def load_config(path: str | Path | None = None) -> Config:

@@ -55,6 +55,7 @@ SCHEMA = {
         "rotor_inertia": Field(float, 0.0, unit="kg*m^2", nonnegative=True, doc="motor rotor + crank inertia"),
     },
 }
+"""The ``linkage`` kind's schema: the tables of ``configs/linkage.toml``."""
 
 
 def initial_linkage(values: dict) -> Linkage:
@@ -100,14 +101,15 @@ def check(values: dict, file) -> None:
 
 
 KIND = Kind("linkage", SCHEMA, defaults=("linkage",), tables=tuple(SCHEMA), check=check, design=True)
+"""The ``linkage`` config kind (a design kind: ``flapjax design`` runs it too)."""
 
 
 def load_config(path=None) -> Config:
     """Load a linkage config: the shipped configs/linkage.toml, merged with ``path``, validated (SI), checked.
 
     Raises:
-        ConfigError naming the violated condition: the initial linkage does not assemble,
-        the ratio bounds are inconsistent, or the stroke is unreachable within the bounds
-        and the transmission-angle limit.
+        ConfigError: naming the violated condition: the initial linkage does not assemble,
+            the ratio bounds are inconsistent, or the stroke is unreachable within the bounds
+            and the transmission-angle limit.
     """
     return load("linkage", path)

@@ -112,6 +112,7 @@ class AbstractProblem(eqx.Module):
         return jnp.where(self._logs(), log, lin)
 
     def evaluate_u(self, u) -> Evaluation:
+        """``evaluate`` at box coordinates ``u`` (mapped to ``x`` by :meth:`to_x`)."""
         return self.evaluate(self.to_x(u))
 
 

@@ -1,31 +1,34 @@
-"""The README's "Python API" code blocks run as written (each in a fresh namespace, in order)."""
+"""The README is a front page: short, the quick start CI runs, and links that resolve."""
 
-import pathlib
 import re
 
-import pytest
+from _markdown import DOCS, ROOT
 
-README = pathlib.Path(__file__).resolve().parents[2] / "README.md"
-
-
-def _blocks():
-    text = README.read_text()
-    m = re.search(r"^## Python API\n(.*?)(?=^## )", text, flags=re.S | re.M)
-    assert m, "README has no '## Python API' section"
-    return re.findall(r"```python\n(.*?)```", m.group(1), flags=re.S)
+README = ROOT / "README.md"
 
 
-BLOCKS = _blocks()
+def _quick_start(text: str) -> str:
+    m = re.search(r"^## Quick start\n+```bash\n(.*?)```", text, flags=re.S | re.M)
+    assert m, "no '## Quick start' bash block"
+    return m.group(1)
 
 
-def test_every_subsystem_has_an_example():
-    text = "\n".join(BLOCKS)
-    for sub in ("actuator", "linkage", "hover", "control", "design", "optimize"):
-        assert f"flapjax.{sub}" in text or f"from flapjax import {sub}" in text or f"import {sub}" in text, sub
+def test_readme_is_a_front_page_under_150_lines():
+    assert len(README.read_text().splitlines()) < 150
 
 
-@pytest.mark.parametrize("i", [pytest.param(i, marks=[pytest.mark.slow] if "# slow" in b.splitlines()[0] else [])
-                               for i, b in enumerate(BLOCKS)])
-def test_readme_python_block_runs(i, tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)
-    exec(compile(BLOCKS[i], f"README.md:python-block-{i}", "exec"), {"__name__": f"readme_block_{i}"})
+def test_quick_start_is_what_ci_installs_and_the_home_page_says():
+    qs = _quick_start(README.read_text())
+    assert qs == ('python3 -m venv .venv && .venv/bin/pip install -e ".[test]" && .venv/bin/flapjax sweep\n'
+                  ".venv/bin/python -m pytest -q\n")
+    assert _quick_start((DOCS / "index.md").read_text()) == qs
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert 'pip install -q -e ".[test]"' in ci and "pytest -q" in ci
+
+
+def test_readme_links_resolve():
+    links = re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", README.read_text())
+    local = [u for u in links if not re.match(r"[a-z]+://", u)]
+    assert local, "the README links no docs page"
+    for u in local:
+        assert (ROOT / u).exists(), u

@@ -1,0 +1,13 @@
+"""Vejdani et al. (2022) Fig. 7 and Sec. 4: a hovering limit cycle of the 8-DoF model."""
+import sys
+from pathlib import Path
+
+from flapjax import hover
+from flapjax.io import write_json
+
+out = Path(sys.argv[1] if len(sys.argv) > 1 else ".")
+study = hover.run({"aero": {"n_segments": 4}, "limit_cycle": {"steps": 6}})  # Table 1, coarse steps
+for name in ("wing_kinematics.png", "aero_loads.png"):
+    study.figures[name](out / name)
+write_json(out / "hover_jacobians.json", study.files["jacobians.json"])  # reused by lqr_recovery.py
+print(study.headline)
