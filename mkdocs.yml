@@ -111,5 +111,6 @@ nav:
       - flapjax.io: api/io.md
       - flapjax.linalg: api/linalg.md
       - flapjax.compilation: api/compilation.md
+      - flapjax.benchmark: api/benchmark.md
   - Performance and scaling: performance.md
   - Development: development.md

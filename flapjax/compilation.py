@@ -52,12 +52,14 @@ import jax
 import numpy as np
 
 __all__ = ["program", "enable", "disable", "cache_dir", "default_cache_dir", "cache_info", "clear_cache",
-           "Timing", "timings", "summarize", "ENV_OFF", "ENV_DIR"]
+           "Timing", "timings", "summarize", "ENV_OFF", "ENV_DIR", "ENV_MIN_COMPILE"]
 
 ENV_OFF = "FLAPJAX_NO_CACHE"
 """Environment variable that turns both caches off when set to 1."""
 ENV_DIR = "FLAPJAX_CACHE_DIR"
 """Environment variable overriding the cache folder."""
+ENV_MIN_COMPILE = "FLAPJAX_CACHE_MIN_COMPILE_S"
+"""Environment variable: programs compiling faster than this many seconds are not stored (default 0.1)."""
 _MAGIC = b"flapjax-program-v2\n"
 XLA_MAX_BYTES = 2 << 30  # compiled programs: JAX evicts the least recently used beyond this
 PROGRAMS_MAX_BYTES = 1 << 30  # traced programs: the least recently used are deleted beyond this
@@ -92,8 +94,8 @@ def _off_by_env() -> bool:
 def enable(directory=None, *, quiet: bool = False) -> Path | None:
     """Switch both caches on in ``directory`` (default :func:`default_cache_dir`).
 
-    Sets JAX's ``jax_compilation_cache_dir`` (every program cached, whatever its compile
-    time). Takes effect for programs compiled afterwards: call it before the first
+    Sets JAX's ``jax_compilation_cache_dir`` (programs that take at least
+    ``FLAPJAX_CACHE_MIN_COMPILE_S``, default 0.1 s, to compile). Takes effect for programs compiled afterwards: call it before the first
     compilation of the process (``import flapjax`` does, unless ``FLAPJAX_NO_CACHE`` is set).
 
     Arguments:
@@ -117,7 +119,7 @@ def enable(directory=None, *, quiet: bool = False) -> Path | None:
         disable()
         return None
     jax.config.update("jax_compilation_cache_dir", str(root / "xla"))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", _min_compile_s())
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     jax.config.update("jax_compilation_cache_max_size", XLA_MAX_BYTES)  # LRU eviction beyond it
     jax.config.update("jax_enable_compilation_cache", True)
@@ -125,6 +127,15 @@ def enable(directory=None, *, quiet: bool = False) -> Path | None:
     _state["dir"] = root
     _install_warning_hook()
     return root
+
+
+def _min_compile_s() -> float:
+    """Programs compiling faster than this are not stored (``FLAPJAX_CACHE_MIN_COMPILE_S``, default 0.1 s:
+    writing the thousands of tiny programs of eager operations costs more than compiling them again)."""
+    try:
+        return max(float(os.environ.get(ENV_MIN_COMPILE, "0.1") or 0.0), 0.0)
+    except ValueError:
+        return 0.1
 
 
 def disable() -> None:

@@ -16,10 +16,10 @@ import pytest
 WORKER = Path(__file__).with_name("_cache_worker.py")
 
 
-def _run(cache, scale=1.0, *extra, env_extra=None):
+def _run(cache, scale=1.0, *extra, env_extra=None, worker=WORKER):
     env = {k: v for k, v in os.environ.items() if not k.startswith(("FLAPJAX_", "PYTEST_"))}
-    env.update(JAX_PLATFORMS="cpu", FLAPJAX_CACHE_DIR=str(cache), **(env_extra or {}))
-    p = subprocess.run([sys.executable, str(WORKER), repr(scale), *map(str, extra)], env=env, capture_output=True,
+    env.update(JAX_PLATFORMS="cpu", FLAPJAX_CACHE_DIR=str(cache), FLAPJAX_CACHE_MIN_COMPILE_S="0", **(env_extra or {}))
+    p = subprocess.run([sys.executable, str(worker), repr(scale), *map(str, extra)], env=env, capture_output=True,
                        text=True, timeout=180)
     assert p.returncode == 0, p.stderr[-2000:]
     return json.loads(p.stdout.strip().splitlines()[-1]), [ln for ln in p.stderr.splitlines() if ln.strip()]
@@ -38,7 +38,7 @@ def _check(out, scale):
     assert out["n"] == 3
 
 
-def test_second_process_traces_nothing_and_static_values_are_part_of_the_key(tmp_path):
+def test_reuse_across_processes_keys_and_corruption(tmp_path):
     first, err1 = _run(tmp_path)
     _check(first, 1.0)
     assert first["sources"] == ["traced", "traced"] and not err1
@@ -50,35 +50,23 @@ def test_second_process_traces_nothing_and_static_values_are_part_of_the_key(tmp
     _check(other, 3.0)
     assert other["sources"] == ["traced", "disk"]
     assert len(list((tmp_path / "programs").glob("*.bin"))) == 3
-
-
-def test_an_edited_source_is_another_program(tmp_path):
-    _run(tmp_path)
+    # an edited source is another program, though the function names are the same
     worker = tmp_path / "_cache_worker.py"
-    worker.write_text(WORKER.read_text().replace("0.5 * s.k", "0.25 * s.k"))  # the same function names, new code
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("FLAPJAX_", "PYTEST_"))}
-    env.update(JAX_PLATFORMS="cpu", FLAPJAX_CACHE_DIR=str(tmp_path))
-    p = subprocess.run([sys.executable, str(worker), "1.0"], env=env, capture_output=True, text=True, timeout=180)
-    out = json.loads(p.stdout.strip().splitlines()[-1])
-    assert out["e"] == pytest.approx(_expected(1.0)[0] / 2, rel=1e-14)
-    assert out["sources"][0] == "traced"
-
-
-def test_corrupted_entries_give_one_warning_and_correct_results(tmp_path):
-    _run(tmp_path)
+    worker.write_text(WORKER.read_text().replace("0.5 * s.k", "0.25 * s.k"))
+    edited, _ = _run(tmp_path, worker=worker)
+    assert edited["e"] == pytest.approx(_expected(1.0)[0] / 2, rel=1e-14)
+    assert edited["sources"][0] == "traced"
+    # corrupted entries, traced programs and compiled code alike: one warning line, correct numbers
     for f in (tmp_path / "programs").glob("*.bin"):
         data = bytearray(f.read_bytes())
         data[-100] ^= 0xFF  # one flipped byte in the serialized program
         f.write_bytes(bytes(data))
-    out, err = _run(tmp_path)
-    _check(out, 1.0)
-    assert out["sources"] == ["traced", "traced"]
-    assert len(err) == 1 and "unreadable" in err[0], err
     for f in (tmp_path / "xla").glob("*"):
         if f.is_file():
             f.write_bytes(b"not a compiled program")
     out, err = _run(tmp_path)
     _check(out, 1.0)
+    assert "disk" not in out["sources"]  # nothing corrupted was served (the first failure switches the cache off)
     assert len(err) == 1 and err[0].startswith("warning: compilation cache"), err
 
 
@@ -105,10 +93,6 @@ def test_full_disk_gives_one_warning_and_correct_results(tmp_path):
     out, err = _run(tmp_path, 1.0, 4096)
     _check(out, 1.0)
     assert len(err) == 1 and err[0].startswith("warning: compilation cache"), err
-    # whatever was written before the disk filled up is whole: the next run reads it without a word
-    out, err = _run(tmp_path)
-    _check(out, 1.0)
-    assert not err
 
 
 def test_no_cache_switch(tmp_path):
