@@ -26,6 +26,11 @@ warning line; a failed write (full or read-only folder) or a failed read of JAX'
 switches both caches off for the rest of the process, and a corrupted traced program is
 removed and traced again.
 
+Programs that compile in under ``FLAPJAX_CACHE_MIN_COMPILE_S`` (default 0.1 s: the tiny
+programs of eager operations) are not stored. When the caches are enabled, the least
+recently used entries are evicted beyond 2 GiB of compiled and 1 GiB of traced programs. A traced program's output tree is
+stored pickled: the folder is trusted like the user's own files.
+
 The folder is ``$FLAPJAX_CACHE_DIR``, else ``$XDG_CACHE_HOME/flapjax``, else
 ``~/.cache/flapjax``; ``FLAPJAX_NO_CACHE=1`` (or ``flapjax --no-cache``) turns both caches
 off. ``import flapjax`` enables them (see :func:`enable`); ``flapjax cache info|clear``
@@ -61,8 +66,8 @@ ENV_DIR = "FLAPJAX_CACHE_DIR"
 ENV_MIN_COMPILE = "FLAPJAX_CACHE_MIN_COMPILE_S"
 """Environment variable: programs compiling faster than this many seconds are not stored (default 0.1)."""
 _MAGIC = b"flapjax-program-v2\n"
-XLA_MAX_BYTES = 2 << 30  # compiled programs: JAX evicts the least recently used beyond this
-PROGRAMS_MAX_BYTES = 1 << 30  # traced programs: the least recently used are deleted beyond this
+XLA_MAX_BYTES = 2 << 30  # compiled programs: the least recently written are deleted beyond this (at enable)
+PROGRAMS_MAX_BYTES = 1 << 30  # traced programs: the least recently used are deleted beyond this (at enable)
 
 _lock = threading.Lock()
 _state = {"dir": None, "warned": False}
@@ -95,8 +100,9 @@ def enable(directory=None, *, quiet: bool = False) -> Path | None:
     """Switch both caches on in ``directory`` (default :func:`default_cache_dir`).
 
     Sets JAX's ``jax_compilation_cache_dir`` (programs that take at least
-    ``FLAPJAX_CACHE_MIN_COMPILE_S``, default 0.1 s, to compile). Takes effect for programs compiled afterwards: call it before the first
-    compilation of the process (``import flapjax`` does, unless ``FLAPJAX_NO_CACHE`` is set).
+    ``FLAPJAX_CACHE_MIN_COMPILE_S``, default 0.1 s, to compile). Takes effect for programs
+    compiled afterwards: call it before the first compilation of the process (``import
+    flapjax`` does, unless ``FLAPJAX_NO_CACHE`` is set).
 
     Arguments:
         directory: the folder; created if missing.
@@ -121,9 +127,13 @@ def enable(directory=None, *, quiet: bool = False) -> Path | None:
     jax.config.update("jax_compilation_cache_dir", str(root / "xla"))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", _min_compile_s())
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
-    jax.config.update("jax_compilation_cache_max_size", XLA_MAX_BYTES)  # LRU eviction beyond it
+    # JAX's own LRU eviction scans the whole folder on every write (quadratic in the entries):
+    # evict here instead, once per process
+    jax.config.update("jax_compilation_cache_max_size", -1)
+    _evict(root / "xla", "*", XLA_MAX_BYTES)
     jax.config.update("jax_enable_compilation_cache", True)
     _reset_jax_cache()
+    _evict(root / "programs")
     _state["dir"] = root
     _install_warning_hook()
     return root
@@ -131,7 +141,8 @@ def enable(directory=None, *, quiet: bool = False) -> Path | None:
 
 def _min_compile_s() -> float:
     """Programs compiling faster than this are not stored (``FLAPJAX_CACHE_MIN_COMPILE_S``, default 0.1 s:
-    writing the thousands of tiny programs of eager operations costs more than compiling them again)."""
+    storing the thousands of tiny programs of eager operations made a first ``flapjax linkage`` 91 s
+    instead of 76 s, and its rerun only 1-2 s shorter)."""
     try:
         return max(float(os.environ.get(ENV_MIN_COMPILE, "0.1") or 0.0), 0.0)
     except ValueError:
@@ -502,7 +513,6 @@ def _write(path: Path, key: str, tree_bytes: bytes, payload: bytes) -> None:
         with os.fdopen(fd, "wb") as f:
             f.write(blob)
         os.replace(tmp, path)
-        _evict(path.parent)
     except OSError as e:
         if tmp is not None:
             with contextlib.suppress(OSError):
@@ -512,12 +522,18 @@ def _write(path: Path, key: str, tree_bytes: bytes, payload: bytes) -> None:
         disable()
 
 
-def _evict(folder: Path) -> None:
-    """Delete the least recently used traced programs while the folder exceeds PROGRAMS_MAX_BYTES."""
-    files = [(f.stat().st_mtime, f.stat().st_size, f) for f in folder.glob("*.bin")]
+def _evict(folder: Path, pattern: str = "*.bin", limit: int = PROGRAMS_MAX_BYTES) -> None:
+    """Delete the least recently modified files of ``folder`` while it holds more than ``limit`` bytes."""
+    files = []
+    for f in folder.glob(pattern):
+        with contextlib.suppress(OSError):
+            st = f.stat()
+            files.append((st.st_mtime, st.st_size, f))
     total = sum(s for _, s, _ in files)
+    if total <= limit:
+        return
     for _, size, f in sorted(files, key=lambda e: e[0]):
-        if total <= PROGRAMS_MAX_BYTES:
+        if total <= limit:
             break
         with contextlib.suppress(OSError):
             f.unlink()
