@@ -53,12 +53,11 @@ def _hover():
     import jax.numpy as jnp
 
     from .config import resolve
-    from .hover import params_from_config
+    from .hover import params_from_config, shape_guess
 
     cfg = resolve("hover", None)
     lc = cfg["limit_cycle"]
-    shape0 = np.array([lc["period_guess"], lc["downstroke_fraction"], lc["downstroke_bias_guess"], lc["upstroke_bias"],
-                       0.0, 0.0])
+    shape0 = shape_guess(lc)
     return params_from_config(cfg), jnp.asarray(shape0), int(lc["segments_per_interval"]), int(lc["steps"]), \
         int(lc["max_iterations"])
 

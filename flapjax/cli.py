@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 import threading
@@ -78,23 +79,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _join_distributed(args) -> None:
-    """``--distributed`` or the FLAPJAX_* variables: join the ``jax.distributed`` run before anything
-    computes. Processes other than 0 go quiet (errors still reach stderr). SLURM is detected only
-    with ``--distributed`` (``SLURM_JOB_ID`` is set in every job, one-process ones too)."""
-    import os
-
-    from .sharding import ENV_COORDINATOR, ENV_NUM_PROCESSES, initialize, is_primary
-    from .progress import set_verbosity
-
-    if not (args.distributed or os.environ.get(ENV_NUM_PROCESSES) or os.environ.get(ENV_COORDINATOR)):
-        return
-    initialize()
-    if not is_primary():
-        set_verbosity(0)
-        sys.stdout = open(os.devnull, "w")
-
-
 def _sigterm(signum, frame):
     raise KeyboardInterrupt
 
@@ -112,9 +96,13 @@ def main(argv: list[str] | None = None) -> int:
         from .compilation import disable
 
         disable()
+    from .sharding import is_primary, join_if_requested
+
     stdout = sys.stdout
     try:
-        _join_distributed(args)
+        if join_if_requested(args.distributed) and not is_primary():
+            set_verbosity(0)  # process 0 prints; errors still reach stderr
+            sys.stdout = open(os.devnull, "w")
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
@@ -129,8 +117,6 @@ def main(argv: list[str] | None = None) -> int:
         print("interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:  # stdout closed early (e.g. piped into `head`): not an error of the run
-        import os
-
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 0
     finally:

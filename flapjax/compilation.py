@@ -57,7 +57,7 @@ import jax
 import numpy as np
 
 __all__ = ["program", "enable", "disable", "cache_dir", "default_cache_dir", "cache_info", "clear_cache",
-           "Timing", "timings", "summarize", "ENV_OFF", "ENV_DIR", "ENV_MIN_COMPILE"]
+           "Timing", "timings", "summarize", "timing_summary", "report", "ENV_OFF", "ENV_DIR", "ENV_MIN_COMPILE"]
 
 ENV_OFF = "FLAPJAX_NO_CACHE"
 """Environment variable that turns both caches off when set to 1."""
@@ -334,6 +334,26 @@ def summarize(log) -> dict:
     return {"trace_s": round(sum(t.trace_s for t in log), 3), "compile_s": round(sum(t.compile_s for t in log), 3),
             "run_s": round(sum(t.run_s for t in log), 3), "programs": len(log),
             "from_cache": sum(t.source in ("memory", "disk") for t in log)}
+
+
+def timing_summary(log) -> dict:
+    """:func:`summarize` plus the cache folder in use (``summary.json`` key ``timing``)."""
+    out = summarize(log)
+    out["cache"] = str(cache_dir()) if cache_dir() is not None else None
+    return out
+
+
+def report(log) -> None:
+    """One line, tracing + compilation against execution; each program's with ``--verbose``."""
+    from .progress import debug, info
+
+    if not log:
+        return
+    s = summarize(log)
+    info(f"timing: compile {s['trace_s'] + s['compile_s']:.1f} s (tracing {s['trace_s']:.1f} s), "
+         f"run {s['run_s']:.1f} s; {s['programs']} program calls, {s['from_cache']} without tracing")
+    for t in log:
+        debug(f"  {t.name}: {t.source}, trace {t.trace_s:.2f} s, compile {t.compile_s:.2f} s, run {t.run_s:.2f} s")
 
 
 def _record(t: Timing) -> None:

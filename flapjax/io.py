@@ -194,15 +194,45 @@ def prepare_out(out, command: str, overwrite: bool = False) -> Path:
 
     An ``out`` holding a finished run (``summary.json``) is refused unless ``overwrite``,
     which removes the whole previous run (a folder with a summary, chunks or README.txt);
-    an ``out`` with chunks but no summary resumes.
+    an ``out`` with chunks but no summary resumes. Under ``jax.distributed`` process 0
+    checks (or replaces) the shared ``out`` and every process waits for its verdict.
     """
+    import jax
+
+    from .config import ConfigError
+
+    if jax.process_count() > 1:
+        return _prepare_shared_out(out, command, overwrite)
+    if out is None:
+        return fresh_run_dir(command)
+    return _prepare_local_out(Path(out), overwrite)
+
+
+def _prepare_shared_out(out, command: str, overwrite: bool) -> Path:
+    import numpy as np
+    from jax.experimental import multihost_utils
+
+    from .config import ConfigError
+    from .sharding import is_primary
+
+    if out is None:
+        raise ConfigError("<command line>", "--out", "a multi-process run needs --out, a folder every process shares")
+    err = ""
+    if is_primary():
+        try:
+            _prepare_local_out(Path(out), overwrite)
+        except ConfigError as e:
+            err = e.problem
+    if int(multihost_utils.broadcast_one_to_all(np.int32(bool(err)))):  # also a barrier
+        raise ConfigError(out, "--out", err or "refused by process 0 (see its error)")
+    return Path(out)
+
+
+def _prepare_local_out(out: Path, overwrite: bool) -> Path:
     import shutil
 
     from .config import ConfigError
 
-    if out is None:
-        return fresh_run_dir(command)
-    out = Path(out)
     if out.exists() and not out.is_dir():
         raise ConfigError(out, "--out", "exists and is not a folder")
     if (out / "summary.json").exists() and not overwrite:

@@ -28,7 +28,7 @@ import jax
 import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
-__all__ = ["initialize", "is_primary", "all_processes_agree", "shard_batch", "gather", "batched_map", "chunk_size_for",
+__all__ = ["initialize", "join_if_requested", "is_primary", "all_processes_agree", "shard_batch", "gather", "batched_map", "chunk_size_for",
            "ENV_COORDINATOR", "ENV_NUM_PROCESSES", "ENV_PROCESS_ID"]
 
 ENV_COORDINATOR = "FLAPJAX_COORDINATOR"
@@ -94,6 +94,20 @@ def initialize(coordinator: str | None = None, num_processes: int | None = None,
         raise RuntimeError(f"{e} Call flapjax.sharding.initialize() before anything computes (importing "
                            "flapjax.design, flapjax.hover or flapjax.control computes).") from None
     return jax.process_count()
+
+
+def join_if_requested(requested: bool = False) -> bool:
+    """Join a ``jax.distributed`` run when asked (``--distributed``) or when ``FLAPJAX_NUM_PROCESSES``
+    or ``FLAPJAX_COORDINATOR`` is set (SLURM is auto-detected only when asked: ``SLURM_JOB_ID`` is
+    set in every job, one-process ones too).
+
+    Returns:
+        Whether a multi-process run was joined.
+    """
+    if not (requested or os.environ.get(ENV_NUM_PROCESSES) or os.environ.get(ENV_COORDINATOR)):
+        return False
+    initialize()
+    return True
 
 
 def is_primary() -> bool:

@@ -28,84 +28,31 @@ def run_study(args, command: str, kind: str | None, run, **kwargs) -> int:
         The exit code: 0, or 1 when the study's status is not ok (unless --allow-failures).
     """
     from .. import config as C
-    from ..compilation import timings
+    from ..compilation import report, timing_summary, timings
+    from ..io import prepare_out
     from ..progress import info
+    from ..sharding import is_primary
 
     if kind is None:
         kind = C.detect_kind(C.load_toml(args.config), args.config, among=design_kinds()) if args.config else "design"
     cfg = C.load(kind, args.config)
-    out = _prepare_out(args, command)
+    out = prepare_out(args.out, command, args.overwrite)
     if getattr(run, "takes_out", False):
         kwargs["out"] = out
     with timings() as log:
         study = run(cfg, **kwargs)
     if log:
         study.summary.setdefault("timing", timing_summary(log))
-    from ..sharding import is_primary
-
     if is_primary():  # under jax.distributed every process computes the same study; process 0 writes it
         study.save(out, plots=not args.no_plots)
     print(f"{study.headline}  -> {out}" if study.headline else f"{command}: {study.status} -> {out}")
     sys.stdout.flush()
-    report_timing(log)
+    report(log)
     if not study.ok and not args.allow_failures:
         print(f"error: {command} status {study.status}; use --allow-failures to exit 0", file=sys.stderr)
         return 1
     info(f"wrote {out}")
     return 0
-
-
-def _prepare_out(args, command: str):
-    """:func:`flapjax.io.prepare_out`; under ``jax.distributed`` process 0 checks (or replaces) the
-    shared ``--out`` and every process waits for its verdict (a barrier)."""
-    import jax
-
-    from ..config import ConfigError
-    from ..io import prepare_out
-
-    if jax.process_count() == 1:
-        return prepare_out(args.out, command, args.overwrite)
-    from pathlib import Path
-
-    import numpy as np
-    from jax.experimental import multihost_utils
-
-    from ..sharding import is_primary
-
-    if args.out is None:
-        raise ConfigError("<command line>", "--out", "a multi-process run needs --out, a folder every process shares")
-    err = ""
-    if is_primary():
-        try:
-            prepare_out(args.out, command, args.overwrite)
-        except ConfigError as e:
-            err = e.problem
-    if int(multihost_utils.broadcast_one_to_all(np.int32(bool(err)))):
-        raise ConfigError(args.out, "--out", err or "refused by process 0 (see its error)")
-    return Path(args.out)
-
-
-def timing_summary(log) -> dict:
-    """The compile/run split of a study's programs (``summary.json`` key ``timing``)."""
-    from ..compilation import cache_dir, summarize
-
-    out = summarize(log)
-    out["cache"] = str(cache_dir()) if cache_dir() is not None else None
-    return out
-
-
-def report_timing(log) -> None:
-    """One line: tracing + compilation against execution; each program's with --verbose."""
-    from ..compilation import summarize
-    from ..progress import debug, info
-
-    if not log:
-        return
-    s = summarize(log)
-    info(f"timing: compile {s['trace_s'] + s['compile_s']:.1f} s (tracing {s['trace_s']:.1f} s), "
-         f"run {s['run_s']:.1f} s; {s['programs']} program calls, {s['from_cache']} without tracing")
-    for t in log:
-        debug(f"  {t.name}: {t.source}, trace {t.trace_s:.2f} s, compile {t.compile_s:.2f} s, run {t.run_s:.2f} s")
 
 
 def design_kinds() -> tuple[str, ...]:

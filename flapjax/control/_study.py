@@ -42,7 +42,7 @@ def limit_cycle(config, params=None):
     import jax.numpy as jnp
 
     from ..config import ConfigError, resolve
-    from ..hover import find_limit_cycle, params_from_config, poincare_map, state_scale
+    from ..hover import find_limit_cycle, params_from_config, poincare_map, shape_guess, state_scale
 
     cfg_obj = resolve("control", config)
     cfg = cfg_obj.values
@@ -63,8 +63,7 @@ def limit_cycle(config, params=None):
         from ..progress import info
 
         info(f"control: {f} is not a limit cycle of this model (residual {res:.1e}); solving")
-    shape0 = np.array([lc_cfg["period_guess"], lc_cfg["downstroke_fraction"], lc_cfg["downstroke_bias_guess"],
-                       lc_cfg["upstroke_bias"], 0.0, 0.0])
+    shape0 = shape_guess(lc_cfg)
     fb = tuple(lc_cfg["fraction_bounds"])
     lc = find_limit_cycle(p, shape0, objective=lc_cfg["objective"], k=k, steps=steps, bounds=(fb, fb),
                           max_steps=int(lc_cfg["max_iterations"]), outer_iters=int(lc_cfg["outer_iterations"]))

@@ -56,7 +56,7 @@ from ._limit_cycle import (
     shape_to_u,
     u_to_shape,
 )
-from ._config import KIND, SCHEMA, check_config, load_config, params_from_config
+from ._config import KIND, SCHEMA, check_config, load_config, params_from_config, shape_guess
 from ._study import run
 
 __all__ = [
@@ -73,5 +73,5 @@ __all__ = [
     "NEUTRAL_STATES", "OBJECTIVES", "SHAPE_NAMES", "LimitCycle", "LimitCycleProblem", "find_limit_cycle", "floquet",
     "limit_cycle_options", "limit_cycle_problem", "neutral_directions", "shape_to_u", "u_to_shape",
     # config and study
-    "KIND", "SCHEMA", "check_config", "load_config", "params_from_config", "run",
+    "KIND", "SCHEMA", "check_config", "load_config", "params_from_config", "shape_guess", "run",
 ]

@@ -6,6 +6,8 @@ Every default is written in its key's config unit (``unit``), as a value in a fi
 
 from __future__ import annotations
 
+import numpy as np
+
 from pathlib import Path
 
 from ..config import Config, ConfigError, Field, Kind, load
@@ -80,6 +82,14 @@ def load_config(path: str | Path | None = None) -> Config:
         a :class:`flapjax.config.Config` of kind ``"hover"``.
     """
     return load("hover", path)
+
+
+def shape_guess(limit_cycle: dict) -> np.ndarray:
+    """The initial shape (T, delta, bd, bu, dbd, dbu) of a resolved ``[limit_cycle]`` table
+    (symmetric wings: no right-minus-left biases)."""
+    lc = limit_cycle
+    return np.array([lc["period_guess"], lc["downstroke_fraction"], lc["downstroke_bias_guess"], lc["upstroke_bias"],
+                     0.0, 0.0])
 
 
 def params_from_config(cfg) -> HoverParams:

@@ -52,7 +52,7 @@ def run(config=None) -> Study:
     from ..config import resolve
     from ..progress import debug, progress
     from ..status import Status
-    from ._config import params_from_config
+    from ._config import params_from_config, shape_guess
     from ._limit_cycle import find_limit_cycle, floquet
     from ._poincare import cycle_means, simulate_cycle
 
@@ -60,8 +60,7 @@ def run(config=None) -> Study:
     p = params_from_config(cfg)
     lc_cfg = cfg["limit_cycle"]
     k, steps = int(lc_cfg["segments_per_interval"]), int(lc_cfg["steps"])
-    shape0 = np.array([lc_cfg["period_guess"], lc_cfg["downstroke_fraction"], lc_cfg["downstroke_bias_guess"],
-                       lc_cfg["upstroke_bias"], 0.0, 0.0])
+    shape0 = shape_guess(lc_cfg)
     fb = tuple(lc_cfg["fraction_bounds"])
     bar = progress(total=4, desc="hover", unit="stage")
     t0 = time.perf_counter()
