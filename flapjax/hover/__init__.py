@@ -20,6 +20,7 @@ from ._model import (
     generalized_aero,
     kinetic_energy,
     lift_drag_coefficients,
+    mass_and_bias,
     mass_matrix,
     momentum_global,
     potential_energy,
@@ -62,7 +63,7 @@ from ._study import run
 __all__ = [
     # parameters and model (Sec. 3, eq. (3))
     "HoverParams", "bias_forces", "body_poses", "blade_element", "dynamics", "generalized_aero", "kinetic_energy",
-    "lift_drag_coefficients", "mass_matrix", "momentum_global", "potential_energy", "rotation_zyx",
+    "lift_drag_coefficients", "mass_and_bias", "mass_matrix", "momentum_global", "potential_energy", "rotation_zyx",
     "segment_geometry", "segment_lift_drag",
     # kinematics (Sec. 5.1)
     "pitch_angle", "period", "piece_state", "segment_times", "subintervals", "wing_kinematics",

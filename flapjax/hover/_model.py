@@ -41,6 +41,7 @@ __all__ = [
     "potential_energy",
     "mass_matrix",
     "bias_forces",
+    "mass_and_bias",
     "momentum_global",
     "segment_geometry",
     "lift_drag_coefficients",
@@ -185,6 +186,39 @@ def bias_forces(p: HoverParams, q, qd, gravity_on=True) -> Float[Array, "8"]:
     return h
 
 
+def _velocities(p: HoverParams, q, qd):
+    """CoM velocities (global) and angular velocities (own frames) of body, left and right wing [3, 3] each."""
+    (c, R), (cd, Rd) = jax.jvp(lambda q_: body_poses(p, q_), (q,), (qd,))
+    return cd, jax.vmap(lambda R_, Rd_: _vee(R_.T @ Rd_))(R, Rd)
+
+
+def mass_and_bias(p: HoverParams, q, qd, gravity_on=True):
+    """D(q) and C(q, qd) qd + g(q) of eq. (3) together, from the partial velocities (Kane's form).
+
+    With the partial velocities J_k = d(v_k, w_k)/d qd of each rigid body k (autodiff of
+    :func:`body_poses`) and its accelerations at zero qdd, a_k = dJ_k/dt qd (a second jvp),
+    ``D = sum_k J_k^T M_k J_k`` and ``h = sum_k J_k^T (M_k a_k + (0, w_k x I_k w_k)) + dV/dq``:
+    the Lagrange equations of :func:`kinetic_energy` and :func:`potential_energy` term by term
+    (equal to :func:`mass_matrix` and :func:`bias_forces` to rounding), at a fraction of the
+    cost of differentiating T twice.
+
+    Returns:
+        (D [8, 8], h [8]).
+    """
+    mw = p.wing_mass
+    Iw = mw * p.wing_length**2 / 12.0
+    masses = jnp.stack([p.body_mass * jnp.ones(()), mw * jnp.ones(()), mw * jnp.ones(())])
+    inertia = jnp.stack([p.body_inertia, jnp.stack([Iw, 0.0 * Iw, Iw]), jnp.stack([Iw, 0.0 * Iw, Iw])])
+    vel = lambda q_, qd_: _velocities(p, q_, qd_)  # noqa: E731  (linear in qd_)
+    Jv, Jw = jax.vmap(lambda e: vel(q, e), out_axes=-1)(jnp.eye(8, dtype=qd.dtype))  # [3 bodies, 3, 8] each
+    (v, w), (av, aw) = jax.jvp(lambda q_: vel(q_, qd), (q,), (qd,))
+    D = jnp.einsum("k,kim,kin->mn", masses, Jv, Jv) + jnp.einsum("ki,kim,kin->mn", inertia, Jw, Jw)
+    h = jnp.einsum("k,kim,ki->m", masses, Jv, av) + jnp.einsum("kim,ki->m", Jw, inertia * aw + jnp.cross(w, inertia * w))
+    if gravity_on:
+        h = h + jax.grad(potential_energy, argnums=1)(p, q)
+    return D, h
+
+
 def momentum_global(p: HoverParams, q, qd):
     """Total linear momentum and angular momentum about the global origin (global frame)."""
     (c, R), (cd, Rd) = jax.jvp(lambda q_: body_poses(p, q_), (q,), (qd,))
@@ -318,8 +352,7 @@ def dynamics(p: HoverParams, q, qd, qdd_wings, beta, beta_dot, *, aero=True, gra
     Returns:
         (qdd_body [6], tau [2] (left, right) [N m], aero dict)
     """
-    D = mass_matrix(p, q)
-    h = bias_forces(p, q, qd, gravity_on=gravity)
+    D, h = mass_and_bias(p, q, qd, gravity_on=gravity)
     if aero:
         ad = generalized_aero(p, q, qd, beta, beta_dot)
         Q = ad["Q"]

@@ -14,6 +14,7 @@ from flapjax.hover import (
     evaluate,
     generalized_aero,
     kinetic_energy,
+    mass_and_bias,
     mass_matrix,
     momentum_global,
     piece_state,
@@ -50,6 +51,17 @@ def test_mass_matrix_symmetric_positive_definite():
     T = jax.vmap(lambda a, b: kinetic_energy(P, a, b))(q, qd)
     quad = 0.5 * jnp.einsum("ni,nij,nj->n", qd, D, qd)
     np.testing.assert_allclose(quad, T, rtol=1e-13)
+
+
+def test_kane_form_equals_the_lagrangian():
+    """mass_and_bias (partial velocities, used by the dynamics) equals the second derivatives of T and V."""
+    q, qd = _random_states(jax.random.PRNGKey(2), 16)
+    p = HoverParams(hinge_offset=0.007, wing_mass=0.5e-3)
+    D, h = jax.jit(jax.vmap(lambda a, b: mass_and_bias(p, a, b)))(q, qd)
+    D0 = jax.vmap(lambda a: mass_matrix(p, a))(q)
+    h0 = jax.vmap(lambda a, b: bias_forces(p, a, b))(q, qd)
+    np.testing.assert_allclose(D, D0, rtol=1e-12, atol=1e-14 * float(jnp.max(jnp.abs(D0))))
+    np.testing.assert_allclose(h, h0, rtol=1e-12, atol=1e-13 * float(jnp.max(jnp.abs(h0))))
 
 
 def test_free_wings_conserve_energy_and_momentum():
