@@ -16,6 +16,8 @@ unrolling the iterations. Every result carries a :class:`flapjax.status.Status`.
 
 from __future__ import annotations
 
+import functools
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -162,7 +164,11 @@ def dlqr(A, B, Q, R, *, max_iter: int = 100, tol: float = 1e-15) -> LQRResult:
     Returns:
         :class:`LQRResult`; S and K are zeros (never NaN) where ``status != OK``.
     """
-    A = jnp.asarray(A, jnp.float64)
+    return _dlqr(*(jnp.asarray(X, jnp.float64) for X in (A, B, Q, R)), int(max_iter), float(tol))
+
+
+@functools.partial(jax.jit, static_argnums=(4, 5))  # one program (inlined when traced), not op-by-op
+def _dlqr(A, B, Q, R, max_iter, tol):
     f = lambda a, b, q, r: _dlqr_single(a, b, q, r, max_iter, tol)  # noqa: E731
     for _ in range(A.ndim - 2):
         f = jax.vmap(f)

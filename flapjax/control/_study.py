@@ -89,15 +89,12 @@ def _loads_over_beats(p, sim, steps):
     """Forces / weight and torques / (weight x wing length) along the closed-loop trajectory."""
     from ..hover import simulate_cycle
 
-    t0, ts, F, M = 0.0, [], [], []
-    for x, u in zip(sim["x"][:-1], sim["u"]):
-        d = simulate_cycle(p, x, u, points_per_interval=12, steps=steps)
-        ts.append(t0 + np.asarray(d["t"]))
-        F.append(np.asarray(d["force"]))
-        M.append(np.asarray(d["moment"]))
-        t0 += float(np.sum(u[:4]))
+    U = np.asarray(sim["u"])
+    d = simulate_cycle(p, np.asarray(sim["x"][:-1]), U, points_per_interval=12, steps=steps)  # one batch
+    t0 = np.concatenate([[0.0], np.cumsum(U[:, :4].sum(axis=1))[:-1]])
+    ts, F, M = [t0[i] + np.asarray(d["t"][i]) for i in range(len(U))], np.asarray(d["force"]), np.asarray(d["moment"])
     W, S = float(p.weight), float(p.wing_length)
-    return np.concatenate(ts), np.concatenate(F) / W, np.concatenate(M) / (W * S)
+    return np.concatenate(ts), F.reshape(-1, 3) / W, M.reshape(-1, 3) / (W * S)
 
 
 def _figures(sim, u_star, loads, eig0, eig1, basin_rows, errors) -> dict:

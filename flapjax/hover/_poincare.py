@@ -234,32 +234,45 @@ def state_scale(p: HoverParams, u):
 
 
 @program
-def _flow_dense(p, y0, ta, tb, pieces, u, points, steps):
+def _cycle_dense(p, x, u, points, steps):
+    """One wingbeat sampled densely: a ``lax.scan`` over the six sub-intervals (one flow to compile)."""
+    bounds, pieces = subintervals(u)
     ts = jnp.linspace(0.0, 1.0, points)
-    ys, st = flow(p, y0, ta, tb, pieces, u, steps=steps, integrals=True, saveat_ts=ts)
-    t = ta + _warp(ts)[0] * (tb - ta)
-    ev = jax.lax.map(lambda ty: evaluate(p, ty[0], ty[1], pieces, u), (t, ys))  # a loop: one evaluate to compile
-    return t, ys, ev, st
+
+    def piece(y, k):
+        ta, tb = bounds[k], bounds[k + 1]
+        ys, st = flow(p, y, ta, tb, pieces[k], u, steps=steps, integrals=True, saveat_ts=ts)
+        t = ta + _warp(ts)[0] * (tb - ta)
+        ev = jax.lax.map(lambda ty: evaluate(p, ty[0], ty[1], pieces[k], u), (t, ys))  # one evaluate to compile
+        return ys[-1], (t, ys, ev, st)
+
+    y0 = jnp.concatenate([x, jnp.zeros(N_INTEGRALS, x.dtype)])
+    _, (t, ys, ev, st) = jax.lax.scan(piece, y0, jnp.arange(6))
+    flat = lambda a: a.reshape((-1,) + a.shape[2:])  # noqa: E731  [6, points, ...] -> [6 points, ...]
+    res = {"t": flat(t), "state": flat(ys[..., :12]), "integrals": flat(ys[..., 12:])}
+    res.update({key: flat(val) for key, val in ev.items()})
+    res["status"] = jnp.max(st)
+    return res
+
+
+@program
+def _cycles_dense(p, X, U, points, steps):
+    return jax.lax.map(lambda xu: _cycle_dense(p, xu[0], xu[1], points, steps), (X, U))  # beats in turn: one to compile
 
 
 def simulate_cycle(p: HoverParams, x, u, *, points_per_interval: int = 40, steps: int = DEFAULT_STEPS):
     """Dense trajectory over one wingbeat, for plots and reports.
 
+    ``x`` [12] and ``u`` [6] give one wingbeat; ``x`` [b, 12] and ``u`` [b, 6] give b
+    independent wingbeats in one batched program (a leading axis on every output).
+
     Returns:
-        dict of numpy-convertible arrays: ``t``, ``state`` [n, 12], ``integrals``
-        [n, 8], and every key of :func:`evaluate`, stacked along time; ``status``.
+        dict of arrays: ``t``, ``state`` [n, 12], ``integrals`` [n, 8], and every key of
+        :func:`evaluate`, stacked along time (n = 6 ``points_per_interval``); ``status``.
     """
-    bounds, pieces = subintervals(u)
-    y = jnp.concatenate([x, jnp.zeros(N_INTEGRALS)])
-    out, st = [], Status.OK
-    for k in range(6):
-        t, ys, ev, s = _flow_dense(p, y, bounds[k], bounds[k + 1], pieces[k], u, int(points_per_interval), int(steps))
-        st = max(st, int(s))
-        out.append((t, ys, ev))
-        y = ys[-1]
-    res = {"t": jnp.concatenate([o[0] for o in out]), "state": jnp.concatenate([o[1][:, :12] for o in out]),
-           "integrals": jnp.concatenate([o[1][:, 12:] for o in out])}
-    for key in out[0][2]:
-        res[key] = jnp.concatenate([o[2][key] for o in out])
-    res["status"] = st
+    x, u = jnp.asarray(x, jnp.float64), jnp.asarray(u, jnp.float64)
+    one = x.ndim == 1
+    res = _cycles_dense(p, x.reshape(-1, 12), u.reshape(-1, 6), int(points_per_interval), int(steps))
+    res = {k: (v[0] if one else v) for k, v in res.items()}
+    res["status"] = int(res["status"]) if one else res["status"]
     return res
