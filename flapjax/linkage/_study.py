@@ -13,6 +13,7 @@ import math
 import jax.numpy as jnp
 import numpy as np
 
+from ..compilation import program
 from ..config import resolve
 from ..optimize import nelder_mead, optimality_check, solve, start_points
 from ..status import Status, count_status
@@ -66,15 +67,15 @@ def run(config=None) -> Study:
     fr = np.asarray(inv["segments"], float)
     tseg = tuple(T * fr / fr.sum())
     t = jnp.linspace(0.0, T, inv["samples"])
-    st = stroke(lk)
-    phi, pd, pdd, ds = split_cycle_profile(t, tseg, st.stroke)
-    mp = inverse_kinematics(lk, phi, pd, pdd, ds, wing_inertia=inv["wing_inertia"], aero_damping=inv["aero_damping"],
-                            rotor_inertia=inv["rotor_inertia"])
+    beta = jnp.linspace(0.0, 2 * jnp.pi, 721)
+    c = _curves(lk0, lk, beta, t, jnp.asarray(tseg), jnp.asarray(v["plot"]["crank_angles"], jnp.float64),
+                jnp.asarray([inv["wing_inertia"], inv["aero_damping"], inv["rotor_inertia"]], jnp.float64))
+    st, mp, phi, pd = c["stroke"], c["motor"], c["phi"], c["phi_dot"]
     fwd = forward_check(lk, tseg, st.stroke)
     ik_status = Status(int(jnp.max(mp.status))).name.lower()
     status = res.status if res.status != "ok" else ("ok" if ik_status == "ok" else f"motor_profile_{ik_status}")
 
-    mlo, mhi = transmission_angle_range(lk)
+    mlo, mhi = c["mu_range"]
     j_ref = prob.j_ref
     J = res.objective * j_ref
     summary = {
@@ -108,14 +109,13 @@ def run(config=None) -> Study:
         "status_counts": {"motor_profile_samples": count_status(mp.status), "best_design": res.status,
                           "motor_profile": ik_status},
     }
-    beta = jnp.linspace(0.0, 2 * jnp.pi, 721)
     X0 = np.concatenate([np.asarray(complete_starts(prob, u0[i:i + 1])) for i in range(len(u0))])  # one shape: info()'s
     tables = {
         "motor_profile.csv": {"t_s": t, "phi_rad": phi, "phi_dot_rad_s": pd, "beta_rad": mp.beta,
                               "beta_dot_rad_s": mp.beta_dot, "beta_ddot_rad_s2": mp.beta_ddot,
                               "wing_torque_Nm": mp.wing_torque, "motor_torque_Nm": mp.motor_torque, "status": mp.status},
-        "kinematics.csv": {"beta_rad": beta, "phi_wing_rad": wing_angle(lk, beta), "G": transmission(lk, beta),
-                           "G_eq2": transmission_eq2(lk, beta), "transmission_angle_rad": transmission_angle(lk, beta)},
+        "kinematics.csv": {"beta_rad": beta, "phi_wing_rad": c["final"]["phi"], "G": c["final"]["G"],
+                           "G_eq2": c["final"]["G_eq2"], "transmission_angle_rad": c["final"]["mu"]},
         "starts.csv": {"start": np.arange(len(X0)), "x0_L2_L1": X0[:, 0], "x0_L3_L1": X0[:, 1], "x0_L4_L1": X0[:, 2],
                        "x0_gear_ratio": X0[:, 3],
                        "J_design": [np.nan if s["objective"] is None else s["objective"] * j_ref for s in res.starts],
@@ -124,9 +124,9 @@ def run(config=None) -> Study:
                        "status": [int(Status[s["status"].upper()]) for s in res.starts]},
     }
     figures = {
-        "fig3_phidot_vs_phi.png": functools.partial(_fig3, (lk0, lk), (J0, J), v["plot"]["motor_speeds_hz"]),
-        "phi_G_vs_beta.png": functools.partial(_phi_g, lk0, lk),
-        "mechanism.png": functools.partial(_mechanism, lk, v["plot"]["crank_angles"]),
+        "fig3_phidot_vs_phi.png": functools.partial(_fig3, c, (J0, J), v["plot"]["motor_speeds_hz"]),
+        "phi_G_vs_beta.png": functools.partial(_phi_g, c),
+        "mechanism.png": functools.partial(_mechanism, lk, v["plot"]["crank_angles"], c),
         "optimisation_history.png": functools.partial(_history, res, base, j_ref),
         "motor_profile.png": functools.partial(_motor, t, pd, mp),
     }
@@ -148,14 +148,30 @@ def _baseline_summary(base, j_ref):
                       "eliminated, sine-transformed box), exact penalty 100 on the constraints"}
 
 
-def _fig3(linkages, Js, speeds, path):
+@program
+def _curves(lk0, lk, beta, t, t_seg, crank_angles, loads):
+    """Every curve of the tables and figures, in one program: for the initial and the optimised
+    linkage over the crank angles ``beta`` (eq. (1), eq. (2) both ways, the transmission angle, the
+    rocker), and the motor profile of the optimised one on split-cycle kinematics at times ``t``."""
+    def curves(lk_):
+        return {"phi": wing_angle(lk_, beta), "G": transmission(lk_, beta), "nG": lk_.gear_ratio * transmission(lk_, beta),
+                "G_eq2": transmission_eq2(lk_, beta), "mu": transmission_angle(lk_, beta),
+                "rocker": rocker_angle(lk_, beta)}
+
+    st = stroke(lk)
+    phi, pd, pdd, ds = split_cycle_profile(t, tuple(t_seg[i] for i in range(4)), st.stroke)
+    mp = inverse_kinematics(lk, phi, pd, pdd, ds, wing_inertia=loads[0], aero_damping=loads[1], rotor_inertia=loads[2])
+    return {"beta": beta, "initial": curves(lk0), "final": curves(lk), "stroke": st, "motor": mp, "phi": phi,
+            "phi_dot": pd, "mu_range": transmission_angle_range(lk), "rocker_at": rocker_angle(lk, crank_angles)}
+
+
+def _fig3(c, Js, speeds, path):
     import matplotlib.pyplot as plt
 
-    beta = jnp.linspace(0.0, 2 * jnp.pi, 721)
     fig, axs = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
-    for ax, lk_, J_, name in zip(axs, linkages, Js, ("initial", "optimised")):
-        ph = np.degrees(np.asarray(wing_angle(lk_, beta)))
-        G = np.asarray(lk_.gear_ratio * transmission(lk_, beta))
+    for ax, key, J_, name in zip(axs, ("initial", "final"), Js, ("initial", "optimised")):
+        ph = np.degrees(np.asarray(c[key]["phi"]))
+        G = np.asarray(c[key]["nG"])
         for f in speeds:
             ax.plot(ph, np.degrees(G * 2 * np.pi * f), label=f"beta_dot = {f:g} rev/s")
         ax.axhline(0, color="k", lw=0.5)
@@ -167,15 +183,15 @@ def _fig3(linkages, Js, speeds, path):
     _save(fig, path)
 
 
-def _phi_g(lk0, lk, path):
+def _phi_g(c, path):
     import matplotlib.pyplot as plt
 
-    beta = jnp.linspace(0.0, 2 * jnp.pi, 721)
+    beta = np.asarray(c["beta"])
     fig, axs = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for lk_, name in [(lk0, "initial"), (lk, "optimised")]:
-        axs[0].plot(np.degrees(beta), np.degrees(np.asarray(wing_angle(lk_, beta))), label=name)
-        axs[1].plot(np.degrees(beta), np.asarray(lk_.gear_ratio * transmission(lk_, beta)), label=name)
-    st = stroke(lk)
+    for key, name in [("initial", "initial"), ("final", "optimised")]:
+        axs[0].plot(np.degrees(beta), np.degrees(np.asarray(c[key]["phi"])), label=name)
+        axs[1].plot(np.degrees(beta), np.asarray(c[key]["nG"]), label=name)
+    st = c["stroke"]
     for ax in axs:
         ax.axvspan(np.degrees(float(st.beta_lo)), np.degrees(float(st.beta_hi)), color="0.9", label="downstroke (opt.)")
     axs[0].set_ylabel("wing angle phi (deg)")
@@ -186,19 +202,18 @@ def _phi_g(lk0, lk, path):
     _save(fig, path)
 
 
-def _mechanism(lk, angles, path):
+def _mechanism(lk, angles, c, path):
     import matplotlib.pyplot as plt
 
     fig, axs = plt.subplots(1, len(angles), figsize=(2.4 * len(angles), 3.2))
     axs = np.atleast_1d(axs)
     s = 1e3  # mm
     L1, L3, L4 = float(lk.L1), float(lk.L3), float(lk.L4)
-    th = np.linspace(0, 2 * np.pi, 200)
-    pr = np.asarray(rocker_angle(lk, jnp.asarray(th)))
-    for ax, b in zip(axs, angles):
+    th = np.asarray(c["beta"])
+    pr = np.asarray(c["final"]["rocker"])
+    for ax, b, p in zip(axs, angles, np.asarray(c["rocker_at"])):
         C = np.array([np.cos(b), np.sin(b)]) * L1
         R = np.array([0.0, L4])
-        p = float(rocker_angle(lk, jnp.asarray(b)))
         D = R + L3 * np.array([np.cos(p), np.sin(p)])
         ax.plot(*(s * np.array([[0, 0], C]).T), "r-", lw=3, label="crank L1")
         ax.plot(*(s * np.array([C, D]).T), "b-", lw=2, label="coupler L2")
