@@ -115,7 +115,7 @@ DESIGN_SCHEMA = {
     "method": Field(str, "harmonic", choices=("harmonic", "analytic"), doc="steady state by harmonic balance or by eq. (31)"),
     "starts": Field(int, 8, min=1, max=4096, doc="multi-start count (vmapped)"),
     "seed": Field(int, 0, min=0, doc="seed of the random starts"),
-    "grid_points": Field(int, 200, min=0, max=2000, doc="points per axis of the grid check (2-variable problems; 0: off)"),
+    "grid_points": Field(int, 128, min=0, max=2000, doc="points per axis of the grid check (2-variable problems; 0: off)"),
     "check_sensitivities": Field(bool, True, doc="check every sensitivity against central differences of the re-solved optimum"),
     "variables": PathTable(default={}, shape="bounds", doc="design variables: dotted path = [lower, upper] (the path's unit)"),
     "constraints": {

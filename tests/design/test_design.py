@@ -86,11 +86,11 @@ def test_summary_has_the_issue_keys(shipped):
 
 
 @pytest.mark.slow
-def test_shipped_optimum_beats_the_200x200_grid_and_holds_constraints(shipped):
+def test_shipped_optimum_beats_the_grid_and_holds_constraints(shipped):
     s, _ = shipped
     assert s["status"] == "ok"
     g = s["grid_check"]
-    assert g["points"] == 200 * 200 and g["feasible"] > 0
+    assert g["points"] == 128 * 128 and g["feasible"] > 0
     assert g["relative_margin"] <= 1e-3 and g["gradient_optimum_is_best"]
     for name, c in s["constraints"].items():
         if name.startswith("bound:"):

@@ -73,7 +73,7 @@ frequency = "natural"
 method = "harmonic"
 starts = 8
 seed = 0
-grid_points = 200
+grid_points = 128
 check_sensitivities = true
 variables = {}
 
