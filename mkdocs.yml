@@ -100,6 +100,7 @@ nav:
       - flapjax.actuator: api/actuator.md
       - flapjax.linkage: api/linkage.md
       - flapjax.hover: api/hover.md
+      - flapjax.vehicle: api/vehicle.md
       - flapjax.control: api/control.md
       - flapjax.design: api/design.md
       - flapjax.optimize: api/optimize.md

@@ -5,6 +5,7 @@ Subsystems (each: parameters and model -> solvers -> a study with ``run(config)`
 - :mod:`flapjax.actuator`: the resonant actuator of Zhang & Deng (2017) and its frequency sweeps;
 - :mod:`flapjax.linkage`: the four-bar flapping linkage of Vejdani et al. (2022), Sec. 2;
 - :mod:`flapjax.hover`: the 8-DoF hover model, limit cycles and Floquet multipliers (Secs. 3-5.1);
+- :mod:`flapjax.vehicle`: the hover body driven by motors, gears, springs and linkages (one per wing);
 - :mod:`flapjax.control`: per-wingbeat discrete LQR with optimised weights (Sec. 5.2);
 - :mod:`flapjax.design`: co-design of spring, gear, wing and drive.
 
@@ -30,7 +31,7 @@ _compilation._enable_from_env()  # the per-user compilation cache (FLAPJAX_NO_CA
 
 __version__ = "0.1.0"
 
-_SUBMODULES = ("actuator", "linkage", "hover", "control", "design", "optimize", "config", "study", "status",
+_SUBMODULES = ("actuator", "linkage", "hover", "vehicle", "control", "design", "optimize", "config", "study", "status",
                "sharding", "chunks", "io", "linalg", "compilation", "benchmark")
 __all__ = list(_SUBMODULES) + ["__version__"]
 

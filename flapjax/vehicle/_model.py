@@ -1,0 +1,241 @@
+"""The vehicle: the 8-DoF hover body with each wing driven through its own drive train.
+
+Generalised coordinates q = [x, y, z, roll, pitch, yaw, s_L, s_R]: the body pose of
+:mod:`flapjax.hover` and the two drive coordinates (gear output angles). The wing
+strokes are phi_i = map_i(s_i) (:mod:`._drive`), so the hover coordinates are
+q_h = [q_body, phi_L, phi_R] = f(q), with q_h_dot = J q_dot, J = diag(1, ..., phi_L', phi_R').
+
+Lagrangian. T = T_hover(q_h, q_h_dot) + sum_i J_refl,i s_i_dot^2 / 2 and
+V = V_hover(q_h) + sum_i (spring + stops)(phi_i). Because q -> q_h is a point
+transformation, the equations of motion are the hover ones (mass matrix and bias by
+autodiff of the hover kinematics, :func:`flapjax.hover.mass_and_bias`) pulled back by J:
+
+    M = J^T D_h J + diag(0, J_refl),   h = J^T (h_h + D_h (J_dot q_dot)) + dV_drive/dq,
+
+with J_dot q_dot = [0, phi'' s_dot^2]. Generalised forces: the motor torque through the
+gear on s (Zhang & Deng eq. (10)) and the aerodynamic Q_h pulled back, Q = J^T Q_h
+(Q_s = Q_phi dphi/ds).
+
+Aerodynamics (static ``aero``): ``"blade"`` is Vejdani's blade element
+(:func:`flapjax.hover.generalized_aero`); ``"lumped"`` is Zhang & Deng's quadratic damping
+and lift for a summary :class:`flapjax.actuator.Wing`: per wing a lift lift_gain phi_dot^2
+along the body z axis and a drag B_s2 phi_dot^2 / r_cp along -sign(phi_dot) of the stroke
+direction, both applied at the centre of pressure r_cp on the span (so that the stroke-axis
+torque is exactly -B_s2 |phi_dot| phi_dot, eq. (3); phi_dot relative to the body).
+
+Passive pitch: b = pi/2 - (pi/2 - theta_w) tanh(phi_dot / w) (45 deg on the downstroke,
+phi_dot > 0, 135 deg on the upstroke; Vejdani Sec. 3). The pitching velocity is left
+out of the element velocities (beta_dot = 0): it would make the aerodynamic force depend
+on the stroke acceleration. The aerodynamic power Q . q_dot used in the energy balance is
+the one of these forces, so the balance is exact. A prescribed pitch (beta, beta_dot) may
+be passed instead (the ideal-drive reduction to :func:`flapjax.hover.dynamics`).
+
+Wing inertia: the body's slender-rod wings (:class:`flapjax.hover.HoverParams`), m S^2 / 3
+about the stroke axis; to reproduce a Table I wing choose ``wing_mass = 3 J_w / S^2``.
+
+Electrics: i = (V - K_a theta_m_dot) / R_a (Zhang & Deng), or with ``inductance=True`` the
+currents are states, L di/dt = V - R_a i - K_a theta_m_dot.
+
+``clamped=True`` holds the body fixed at its pose (its rates stay zero): a bench-top flapper.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+from jaxtyping import Array, Float
+
+from .. import hover
+from ..actuator import Aero, Wing, damping_coefficient
+from ..actuator._aero import lift_gain
+from ._drive import Drive, drive_potential, motor_torque, reflected_inertia, stroke_map
+
+__all__ = ["VehicleParams", "N_STATES", "hover_coordinates", "passive_pitch", "kinetic_energy", "potential_energy",
+           "energy", "mass_matrix", "bias_forces", "aero_loads", "evaluate"]
+
+_FLOAT64 = functools.partial(jnp.asarray, dtype=jnp.float64)
+
+
+def _per_wing(d: Drive) -> Drive:
+    return jax.tree.map(lambda x: jnp.broadcast_to(jnp.asarray(x, jnp.float64), (2,)), d)
+
+
+class VehicleParams(eqx.Module):
+    """Parameters of the vehicle (SI).
+
+    Fields:
+        body: :class:`flapjax.hover.HoverParams` (body, wings, air, blade elements).
+        drive: :class:`Drive` of (left, right): every leaf has a leading axis of 2 (one
+            drive is broadcast to both wings).
+        lumped_wing: summary :class:`flapjax.actuator.Wing` for ``aero="lumped"`` (None otherwise).
+        lumped_air: :class:`flapjax.actuator.Aero` (density, angle of attack) for ``aero="lumped"``.
+        pitch_width_rad_s: w of the passive pitch switch tanh(phi_dot / w) [rad/s].
+        level_width: tanh width of the ``"levels"`` waveform's switches, as a fraction of the period.
+        aero: ``"blade"`` or ``"lumped"`` (static). clamped: body fixed in space (static).
+        inductance: armature currents as states (static). waveform: ``"cosine"`` or ``"levels"``
+            (static, :mod:`._waveform`).
+    """
+
+    body: hover.HoverParams = eqx.field(default_factory=hover.HoverParams)
+    drive: Drive = eqx.field(converter=_per_wing, default_factory=Drive)
+    lumped_wing: Wing | None = None
+    lumped_air: Aero = eqx.field(default_factory=Aero)
+    pitch_width_rad_s: Float[Array, ""] = eqx.field(converter=_FLOAT64, default=20.0)
+    level_width: Float[Array, ""] = eqx.field(converter=_FLOAT64, default=0.02)
+    aero: str = eqx.field(static=True, default="blade")
+    clamped: bool = eqx.field(static=True, default=False)
+    inductance: bool = eqx.field(static=True, default=False)
+    waveform: str = eqx.field(static=True, default="cosine")
+
+    def __check_init__(self):
+        if self.aero not in ("blade", "lumped"):
+            raise ValueError(f"aero must be 'blade' or 'lumped', got {self.aero!r}")
+        if self.aero == "lumped" and self.lumped_wing is None:
+            raise ValueError("aero='lumped' needs lumped_wing (a flapjax.actuator.Wing)")
+        if self.waveform not in ("cosine", "levels"):
+            raise ValueError(f"waveform must be 'cosine' or 'levels', got {self.waveform!r}")
+
+    @property
+    def n_states(self) -> int:
+        """Length of the state y = [q (8), q_dot (8), currents (2) with inductance]."""
+        return 18 if self.inductance else 16
+
+
+N_STATES = 16
+"""State length without inductance: y = [q (8), q_dot (8)]; 18 with the two currents appended."""
+
+
+def hover_coordinates(p: VehicleParams, q, qd):
+    """The hover coordinates of a vehicle state, and the stroke maps' derivatives.
+
+    Returns:
+        (q_h [8], q_h_dot [8], phi' [2], phi'' [2]).
+    """
+    phi, phid, g1, g2 = jax.vmap(stroke_map)(p.drive, q[6:], qd[6:])
+    return jnp.concatenate([q[:6], phi]), jnp.concatenate([qd[:6], phid]), g1, g2
+
+
+def passive_pitch(p: VehicleParams, phi_dot):
+    """Passive pitch angle b = pi/2 - (pi/2 - theta_w) tanh(phi_dot / w) of each wing [rad]."""
+    return jnp.pi / 2 - (jnp.pi / 2 - p.body.wing_pitch) * jnp.tanh(phi_dot / p.pitch_width_rad_s)
+
+
+def kinetic_energy(p: VehicleParams, q, qd):
+    """T = T_hover(q_h, q_h_dot) + sum_i J_refl,i s_i_dot^2 / 2 [J]."""
+    qh, qhd, _, _ = hover_coordinates(p, q, qd)
+    return hover.kinetic_energy(p.body, qh, qhd) + 0.5 * jnp.sum(reflected_inertia(p.drive) * qd[6:] ** 2)
+
+
+def potential_energy(p: VehicleParams, q):
+    """V = gravity (hover) + springs and stroke stops of both wings [J]."""
+    qh, _, _, _ = hover_coordinates(p, q, jnp.zeros_like(q))
+    return hover.potential_energy(p.body, qh) + jnp.sum(jax.vmap(drive_potential)(p.drive, qh[6:]))
+
+
+def energy(p: VehicleParams, y):
+    """Mechanical energy T + V, plus the magnetic energy L i^2 / 2 with inductance [J]."""
+    E = kinetic_energy(p, y[:8], y[8:16]) + potential_energy(p, y[:8])
+    if p.inductance:
+        E = E + 0.5 * jnp.sum(p.drive.inductance_H * y[16:18] ** 2)
+    return E
+
+
+def _lagrange_terms(p: VehicleParams, q, qd):
+    qh, qhd, g1, g2 = hover_coordinates(p, q, qd)
+    Dh, hh = hover.mass_and_bias(p.body, qh, qhd)
+    J = jnp.concatenate([jnp.ones(6), g1])
+    zeros = jnp.zeros(6)
+    M = J[:, None] * Dh * J[None, :] + jnp.diag(jnp.concatenate([zeros, reflected_inertia(p.drive)]))
+    dV = jax.vmap(jax.grad(drive_potential, argnums=1))(p.drive, qh[6:])
+    h = J * (hh + Dh @ jnp.concatenate([zeros, g2 * qd[6:] ** 2])) + jnp.concatenate([zeros, dV * g1])
+    return M, h, J, qh, qhd
+
+
+def mass_matrix(p: VehicleParams, q) -> Float[Array, "8 8"]:
+    """M(q) = J^T D_h(q_h) J + diag(0, J_refl) (module docstring)."""
+    return _lagrange_terms(p, q, jnp.zeros_like(q))[0]
+
+
+def bias_forces(p: VehicleParams, q, qd) -> Float[Array, "8"]:
+    """h(q, q_dot) = J^T (h_h + D_h J_dot q_dot) + dV_drive/dq: Coriolis, gravity, springs, stops."""
+    return _lagrange_terms(p, q, qd)[1]
+
+
+def _lumped_points(p: VehicleParams, qh):
+    c, R = hover.body_poses(p.body, qh)
+    off = p.lumped_wing.center_of_pressure_m - p.body.wing_length / 2
+    return jnp.stack([c[1] + R[1] @ jnp.stack([0.0, off, 0.0]), c[2] + R[2] @ jnp.stack([0.0, -off, 0.0])])
+
+
+def _lumped_aero(p: VehicleParams, qh, qhd):
+    w, air = p.lumped_wing, p.lumped_air
+    r = w.center_of_pressure_m
+    pts = _lumped_points(p, qh)
+    jac = jax.jacfwd(lambda q_: _lumped_points(p, q_))(qh)  # [2, 3, 8]
+    tang = jnp.stack([jac[0, :, 6], jac[1, :, 7]]) / r  # unit stroke directions of the two points
+    up = hover.rotation_zyx(qh[3:6])[:, 2]
+    v = qhd[6:]
+    f = lift_gain(w, air) * (v**2)[:, None] * up[None, :] - (damping_coefficient(w, air) / r * jnp.abs(v) * v)[:, None] * tang
+    Q = jnp.einsum("kij,ki->j", jac, f)
+    return dict(Q=Q, force=jnp.sum(f, axis=0), moment=jnp.sum(jnp.cross(pts - qh[0:3], f), axis=0),
+                aero_power=jnp.dot(Q, qhd))
+
+
+def aero_loads(p: VehicleParams, qh, qhd, beta, beta_dot):
+    """Aerodynamic loads on the hover coordinates.
+
+    Returns:
+        dict ``Q`` [8] (on q_h), ``force`` [3], ``moment`` [3] (global, about the body CoM),
+        ``aero_power`` = Q . q_h_dot [W].
+    """
+    if p.aero == "blade":
+        ad = hover.generalized_aero(p.body, qh, qhd, beta, beta_dot)
+        return {k: ad[k] for k in ("Q", "force", "moment", "aero_power")}
+    return _lumped_aero(p, qh, qhd)
+
+
+def evaluate(p: VehicleParams, y, V, pitch=None):
+    """Equations of motion and every instantaneous quantity at state y under voltages V.
+
+    Arguments:
+        p: parameters; y: state [16] (or [18] with inductance); V: motor voltages (left,
+            right) [V]; pitch: optional prescribed (beta [2], beta_dot [2]) instead of the
+            passive pitch (which has beta_dot = 0 in the element velocities).
+
+    Returns:
+        dict: ``dy`` (time derivative of y), ``q_ddot`` [8], ``current`` [2] [A], ``phi``,
+        ``phi_dot``, ``beta`` [2], ``force``/``moment`` (aero, global, about the body CoM),
+        ``aero_power`` [W], and per motor [2] the powers ``electrical`` V i, ``copper``
+        R_a i^2, ``motor_loss``, ``gear_loss`` and ``mechanical`` (eta_g N_g tau_m s_dot,
+        delivered to the drive coordinate) [W].
+    """
+    q, qd = y[:8], y[8:16]
+    if p.clamped:
+        qd = qd.at[:6].set(0.0)
+    d = p.drive
+    M, h, J, qh, qhd = _lagrange_terms(p, q, qd)
+    if pitch is None:
+        beta = passive_pitch(p, qhd[6:])
+        beta_dot = jnp.zeros(2)
+    else:
+        beta, beta_dot = pitch
+    ad = aero_loads(p, qh, qhd, beta, beta_dot)
+    m, g = d.motor, d.gear
+    emf = m.torque_constant_N_m_A * g.ratio * qd[6:]
+    i = y[16:18] if p.inductance else (V - emf) / m.resistance_ohm
+    mt = jax.vmap(motor_torque)(d, i, qd[6:])
+    Q = J * ad["Q"] + jnp.concatenate([jnp.zeros(6), mt["load"]])
+    if p.clamped:
+        qdd = jnp.concatenate([jnp.zeros(6), jnp.linalg.solve(M[6:, 6:], Q[6:] - h[6:])])
+        dy = jnp.concatenate([jnp.zeros(6), qd[6:], qdd])
+    else:
+        qdd = jnp.linalg.solve(M, Q - h)
+        dy = jnp.concatenate([qd, qdd])
+    if p.inductance:
+        dy = jnp.concatenate([dy, (V - m.resistance_ohm * i - emf) / d.inductance_H])
+    return dict(dy=dy, q_ddot=qdd, current=i, phi=qh[6:], phi_dot=qhd[6:], beta=beta, force=ad["force"],
+                moment=ad["moment"], aero_power=ad["aero_power"], electrical=V * i, copper=m.resistance_ohm * i**2,
+                motor_loss=mt["motor_loss"], gear_loss=mt["gear_loss"], mechanical=mt["load"] * qd[6:])
