@@ -178,6 +178,26 @@ def _newton(prob: _Shooting, z0, s_fixed, rtol, atol, max_steps):
 _solve = program(_newton)
 
 
+@program
+def _pack(prob: _Shooting, nodes, s):
+    """:meth:`_Shooting.pack` as one program (host glue, not op-by-op)."""
+    return prob.pack(nodes, s)
+
+
+@program
+def _unpack(prob: _Shooting, z, s):
+    """Nodes, full shape and controls u of a solution z, as one program."""
+    nodes, s_full = prob.unpack(z, s)
+    return nodes, s_full, shape_to_u(s_full)
+
+
+@program
+def _cycle_errors(p: HoverParams, x1, nodes, beat_nodes, u):
+    """Scaled periodicity residual, and the single- vs multiple-shooting node mismatch."""
+    sc = state_scale(p, u)
+    return jnp.max(jnp.abs((x1 - nodes[0]) / sc)), jnp.max(jnp.abs((beat_nodes - nodes) / sc))
+
+
 class LimitCycleProblem(AbstractProblem):
     """Limit-cycle objectives as a design problem of :mod:`flapjax.optimize` (Vejdani et al. Sec. 4).
 
@@ -293,7 +313,7 @@ def limit_cycle_problem(p: HoverParams, shape0, *, objective: str = "min_power",
     s = jnp.asarray(shape0, dtype=jnp.float64)
     _, _, nodes, _ = wingbeat_nodes(p, jnp.zeros(12), shape_to_u(s), steps, k)
     newton = (float(rtol), float(atol), int(max_steps))
-    z, ok, nit, _ = _solve(prob, prob.pack(nodes, s), s, *newton)
+    z, ok, nit, _ = _solve(prob, _pack(prob, nodes, s), s, *newton)
     lp = LimitCycleProblem(params=p, shape0=s, z0=z, lower=jnp.asarray([b[0] for b in bounds], jnp.float64),
                            upper=jnp.asarray([b[1] for b in bounds], jnp.float64), k=int(k), steps=int(steps),
                            free=free, which=objective, held=held, newton=newton)
@@ -334,12 +354,10 @@ def find_limit_cycle(p: HoverParams, shape0, *, objective: str = "feasibility", 
             z, ok, nit, _ = _solve(prob, z, s, *lp.newton)
             ok, iters = bool(ok), iters + int(nit)
         value = float(res.objective) if res.status == "ok" else float("nan")
-    nodes, s_full = prob.unpack(z, s)
-    u = shape_to_u(s_full)
+    nodes, s_full, u = _unpack(prob, z, s)
     x1, _, beat_nodes, st = wingbeat_nodes(p, nodes[0], u, steps, k)
-    per = float(jnp.max(jnp.abs((x1 - nodes[0]) / state_scale(p, u))))
     # single-shooting pass through the same segments: its nodes vs the shooting nodes
-    shoot = float(jnp.max(jnp.abs((beat_nodes - nodes) / state_scale(p, u))))
+    per, shoot = (float(e) for e in _cycle_errors(p, x1, nodes, beat_nodes, u))
     status = Status.OK if (bool(ok) and int(st) == 0 and per <= 1e-9) else (
         Status.MAX_STEPS if int(st) != 0 else Status.NOT_CONVERGED)
     if report is not None and report["status"] != "ok" and status == Status.OK:
