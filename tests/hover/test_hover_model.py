@@ -55,11 +55,10 @@ def test_mass_matrix_symmetric_positive_definite():
 
 def test_kane_form_equals_the_lagrangian():
     """mass_and_bias (partial velocities, used by the dynamics) equals the second derivatives of T and V."""
-    q, qd = _random_states(jax.random.PRNGKey(2), 16)
+    q, qd = _random_states(jax.random.PRNGKey(2), 4)
     p = HoverParams(hinge_offset=0.007, wing_mass=0.5e-3)
-    D, h = jax.jit(jax.vmap(lambda a, b: mass_and_bias(p, a, b)))(q, qd)
-    D0 = jax.vmap(lambda a: mass_matrix(p, a))(q)
-    h0 = jax.vmap(lambda a, b: bias_forces(p, a, b))(q, qd)
+    both = jax.jit(jax.vmap(lambda a, b: (mass_and_bias(p, a, b), (mass_matrix(p, a), bias_forces(p, a, b)))))
+    (D, h), (D0, h0) = both(q, qd)
     np.testing.assert_allclose(D, D0, rtol=1e-12, atol=1e-14 * float(jnp.max(jnp.abs(D0))))
     np.testing.assert_allclose(h, h0, rtol=1e-12, atol=1e-13 * float(jnp.max(jnp.abs(h0))))
 

@@ -197,35 +197,6 @@ def test_design_problem_completion_and_constraints():
     assert abs(float(ev.objective) * prob.j_ref - float(L.j_design(prob.linkage(jnp.asarray(X[0])), 32))) < 1e-14
 
 
-@pytest.mark.slow
-def test_design_optimum_baseline_local_check_and_sensitivities():
-    """The gradient design reaches the README optimum (J_design 0.0221253 at these bounds: it is
-    scale-free), no worse than the derivative-free baseline from the same start; no feasible
-    neighbour is better; the envelope sensitivities match central differences of the re-solved optimum."""
-    prob = _small_design()
-    opts = L.solver_options(starts=2, seed=0)
-    U = O.start_points(prob, opts)
-    res = O.solve(prob, opts, u_starts=U)
-    J = res.objective * prob.j_ref
-    assert res.status == "ok" and J <= 0.0221253 * (1 + 1e-6)
-    x = np.asarray(res.info["ratios"])
-    lk = prob.linkage(jnp.asarray(x))
-    assert abs(math.degrees(float(L.stroke(lk).stroke)) - 140) < 1e-7
-    mu = L.transmission_angle(lk, BETA)  # transmission-angle limits by dense sampling too
-    assert float(mu.min()) >= math.radians(30) - 1e-9 and float(mu.max()) <= math.radians(150) + 1e-9
-    base = O.nelder_mead(prob, U[:1], max_evaluations=1500)
-    assert base["violation"] <= 1e-6 and J <= base["objective"] * prob.j_ref * (1 + 1e-9)
-    chk = O.local_check(prob, res, n_dirs=40)
-    assert chk["feasible"] > 20 and chk["better"] == 0
-    # sensitivities: the active set read off the AL point (the polish is off)
-    u, mult = np.asarray(res.u), np.asarray(res.multipliers)
-    sets = (u <= 1e-9, u >= 1 - 1e-9, np.r_[mult[:prob.m] > 0, np.ones(prob.p, bool)])
-    chk = O.check_sensitivities(prob, dataclasses.replace(res, sets=sets))
-    assert chk["checked"] == len(res.sensitivities) >= 10
-    assert abs(res.sensitivities["upper[1]"]) > 1e-3  # L4/L1 sits at its upper bound
-    assert chk["max_rel_error"] < 1e-5, chk
-
-
 def test_config_errors_and_units(tmp_path):
     p = tmp_path / "bad.toml"
     p.write_text("[linkage]\nL2 = 8.0\nL3 = 6.0\n")  # mm: too short to span L4 + L1
@@ -269,27 +240,51 @@ def test_all_defaults_written_out_resolve_like_an_empty_config(tmp_path):
 
 def _small_config(tmp_path):
     p = tmp_path / "small.toml"
-    p.write_text("[design]\nstarts = 2\nouter_iterations = 4\ninner_iterations = 20\nquadrature_nodes = 16\n"
-                 "baseline = false\n[inverse]\nsamples = 64\n"
+    p.write_text("[design]\nstarts = 2\nquadrature_nodes = 32\nbaseline_maxfev = 1500\n[inverse]\nsamples = 64\n"
                  "[plot]\nmotor_speeds_hz = [20.0]\ncrank_angles = [0.0, 90.0]\n")
     return p
 
 
 @pytest.mark.slow
-def test_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path, capsys):
+def test_study_optimum_baseline_checks_and_cli(tmp_path, capsys):
+    """One small linkage study (the programs compile once for the API run and the CLI runs):
+
+    the gradient design reaches the README optimum (J_design 0.0221253 at these bounds: it is
+    scale-free), no worse than the derivative-free baseline from the same starts; no feasible
+    neighbour is better; the envelope sensitivities match central differences of the re-solved
+    optimum; then ``flapjax linkage`` writes its files, refuses a finished --out and overwrites."""
     import json
     import time
 
     from flapjax.cli import main
 
     cfg, out = _small_config(tmp_path), tmp_path / "out"
+    study = L.run(str(cfg))
+    prob, res, base = study.data["problem"], study.data["result"], study.data["baseline"]
+    J = res.objective * prob.j_ref
+    assert res.status == "ok" and J <= 0.0221253 * (1 + 1e-6)
+    lk = study.data["linkage"]
+    assert abs(math.degrees(float(L.stroke(lk).stroke)) - 140) < 1e-7
+    mu = L.transmission_angle(lk, BETA)  # transmission-angle limits by dense sampling too
+    assert float(mu.min()) >= math.radians(30) - 1e-9 and float(mu.max()) <= math.radians(150) + 1e-9
+    assert base["violation"] <= 1e-6 and J <= base["objective"] * prob.j_ref * (1 + 1e-9)
+    chk = study.data["local_check"]
+    assert chk["feasible"] > 20 and chk["better"] == 0
+    # sensitivities: the active set read off the AL point (the polish is off)
+    u, mult = np.asarray(res.u), np.asarray(res.multipliers)
+    sets = (u <= 1e-9, u >= 1 - 1e-9, np.r_[mult[:prob.m] > 0, np.ones(prob.p, bool)])
+    chk = O.check_sensitivities(prob, dataclasses.replace(res, sets=sets))
+    assert chk["checked"] == len(res.sensitivities) >= 10
+    assert abs(res.sensitivities["upper[1]"]) > 1e-3  # L4/L1 sits at its upper bound
+    assert chk["max_rel_error"] < 1e-5, chk
+
     assert main(["linkage", str(cfg), "--out", str(out)]) == 0
     s = json.loads((out / "summary.json").read_text())
     for k in ("problem", "objective", "design", "constraints", "sensitivities", "evaluations", "wall_s", "status",
               "J_design", "J_design_initial", "min_transmission_deg", "max_transmission_deg", "grashof", "baseline",
               "local_check", "inverse_kinematics", "provenance"):
         assert k in s, k
-    assert s["status"] == "ok" and s["J_design"] < s["J_design_initial"] and s["grashof"] == "crank-rocker"
+    assert s["status"] == "ok" and s["J_design"] == pytest.approx(J, rel=1e-12) and s["grashof"] == "crank-rocker"
     assert abs(s["stroke_deg"] - 140) < 1e-6 and s["min_transmission_deg"] >= 30 - 1e-7
     assert set(s["design"]) == {"L2/L1", "L4/L1"} and "stroke" in s["sensitivities"]
     for f in ("motor_profile.csv", "kinematics.csv", "starts.csv", "README.txt", "fig3_phidot_vs_phi.png",

@@ -219,7 +219,7 @@ def test_energy_balance_over_a_cycle():
 def test_gradient_of_electrical_power_matches_central_differences():
     """d(mean electrical power over one wingbeat)/d(K_s, N_g, wing span) by forward-mode
     autodiff through the integration equals central differences (relative step 1e-4) of the same
-    discrete map (300 fixed steps: the derivative of the discretisation, so no accuracy is needed)."""
+    discrete map (100 fixed steps: the derivative of the discretisation, so no accuracy is needed)."""
 
     def params(theta):
         d = FREE.drive
@@ -228,7 +228,7 @@ def test_gradient_of_electrical_power_matches_central_differences():
         return eqx.tree_at(lambda p_: (p_.drive, p_.body.wing_length), FREE, (d, FREE.body.wing_length * theta[2]))
 
     def power(theta):
-        return jnp.sum(vh.wingbeat(params(theta), Y_FREE, U_FREE, T_FREE, steps=300)[1]["electrical"]) / T_FREE
+        return jnp.sum(vh.wingbeat(params(theta), Y_FREE, U_FREE, T_FREE, steps=100)[1]["electrical"]) / T_FREE
 
     one, h = jnp.ones(3), 1e-4
     g = jax.jit(jax.jacfwd(power))(one)
