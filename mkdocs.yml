@@ -91,6 +91,7 @@ nav:
       - Four-bar linkage: guide/linkage.md
       - 3D hover: guide/hover.md
       - Per-wingbeat LQR: guide/control.md
+      - The vehicle: guide/vehicle.md
       - Co-design: guide/design.md
       - Configs, statuses, resumable runs: guide/configs.md
   - Reproducing the papers: papers.md

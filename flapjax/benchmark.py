@@ -8,13 +8,15 @@ compiled). The compile and run times of the cold call come from
 
 Cases (in this order; later ones reuse the hover limit cycle of the first):
 
-- ``sweep``: the Table I sweep (:func:`flapjax.actuator.run_benchmark`: 10 wings x 251
+- ``sweep``: the Table I sweep (``flapjax.actuator.run_benchmark``: 10 wings x 251
   frequencies, against a scipy ``solve_ivp`` loop, gradient, scaling, memory);
 - ``hover_limit_cycle``: :func:`flapjax.hover.find_limit_cycle` on the shipped config;
 - ``hover_poincare``: the Poincare map with its Jacobians (:func:`flapjax.hover.poincare_jacobians`);
 - ``linkage_design``: the four-bar link-length design on ``configs/linkage.toml``;
 - ``codesign``: the wing-6 co-design of ``configs/design.toml`` (:func:`flapjax.optimize.solve`);
-- ``lqr_weights``: the LQR weight optimisation at the hover limit cycle (Vejdani Sec. 5.2).
+- ``lqr_weights``: the LQR weight optimisation at the hover limit cycle (Vejdani Sec. 5.2);
+- ``vehicle``: the motor-driven vehicle's Poincare map with its Jacobians
+  (:func:`flapjax.vehicle.vehicle_jacobians`, ``configs/vehicle_direct.toml``).
 """
 
 from __future__ import annotations
@@ -26,7 +28,8 @@ import numpy as np
 
 __all__ = ["CASES", "run_benchmarks"]
 
-CASES = ("sweep", "hover_limit_cycle", "hover_poincare", "linkage_design", "codesign", "lqr_weights")
+CASES = ("sweep", "hover_limit_cycle", "hover_poincare", "linkage_design", "codesign", "lqr_weights", "vehicle")
+"""The benchmark cases of ``flapjax bench``, in the order they run (module docstring)."""
 
 
 def _measure(fn, repeat: int) -> dict:
@@ -125,6 +128,8 @@ def run_benchmarks(cases=CASES, *, quick: bool = False, repeat: int = 3, scipy_p
                         out[name] = _measure(lambda: poincare_jacobians(p, x, u, steps, k), max(repeat, 5))
                     else:
                         out[name] = _lqr(p, x, u, steps, k, quick, repeat)
+            elif name == "vehicle":
+                out[name] = _vehicle(repeat)
             elif name == "linkage_design":
                 out[name] = _linkage(quick, repeat)
             elif name == "codesign":
@@ -137,6 +142,24 @@ def run_benchmarks(cases=CASES, *, quick: bool = False, repeat: int = 3, scipy_p
             compilation.enable(previous, quiet=True)
     return {"cases": out, "devices": [str(d) for d in jax.devices()], "quick": bool(quick),
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
+
+
+def _vehicle(repeat):
+    """The vehicle's Poincare map with its Jacobians dP/d(y, u) (22 forward tangents), on the shipped
+    direct-drive config at its hover waveform (cold: compile + first call; warm: the median)."""
+    import jax.numpy as jnp
+
+    from .config import resolve
+    from .vehicle import vehicle_jacobians, vehicle_params_from_config
+
+    cfg = resolve("vehicle", None)
+    p = vehicle_params_from_config(cfg)
+    steps, T = int(cfg["waveform"]["steps"]), 1.0 / cfg["drive"]["frequency"]
+    y = jnp.zeros(16).at[14:16].set(-144.0)  # near the limit cycle's start (the drive at its reversal speed)
+    u = jnp.asarray([5.913, 0.0, 0.5] * 2)
+    r = _measure(lambda: vehicle_jacobians(p, y, u, T, steps), max(repeat, 3))
+    r["steps"] = steps
+    return r
 
 
 def _linkage(quick, repeat):

@@ -22,7 +22,7 @@ import threading
 from .config import ConfigError
 
 # Order is the order shown in --help. A missing module is skipped.
-COMMANDS = ["sweep", "bench", "linkage", "hover", "control", "design", "config", "cache"]
+COMMANDS = ["sweep", "bench", "linkage", "hover", "control", "vehicle", "design", "config", "cache"]
 
 
 def _load_commands():

@@ -364,6 +364,7 @@ _REGISTRY = {
     "hover": "flapjax.hover._config:KIND",
     "control": "flapjax.control._config:KIND",
     "design": "flapjax.design._config:KIND",
+    "vehicle": "flapjax.vehicle._config:KIND",
 }
 
 

@@ -14,12 +14,14 @@ __all__ = ["Status", "status_names", "count_status", "combine"]
 
 
 class Status(enum.IntEnum):
-    """Per-element status codes, worst last: ``OK``, ``NOT_CONVERGED``, ``MAX_STEPS``, ``UNSTABLE``, ``INFEASIBLE``."""
+    """Per-element status codes, worst last: ``OK``, ``NOT_CONVERGED``, ``MAX_STEPS``, ``UNSTABLE``, ``INFEASIBLE``,
+    ``CANNOT_HOVER``."""
     OK = 0
     NOT_CONVERGED = 1  # steady state / Newton / limit cycle not reached
     MAX_STEPS = 2  # ODE solver hit its step limit or failed
     UNSTABLE = 3  # diverged, non-finite, or not stabilisable
     INFEASIBLE = 4  # constraints cannot be met / geometry does not assemble
+    CANNOT_HOVER = 5  # hover needs more than the motor's voltage limit (flapjax.vehicle)
 
 
 def status_names(codes) -> list[str]:

@@ -70,6 +70,9 @@ PLAIN = {
     "control": ("optimise per-wingbeat LQR weights at the hover limit cycle and simulate closed-loop recovery",
                 "flapjax control configs/control.toml --out results/control",
                 "configs/control.toml (and configs/vejdani2022.toml)"),
+    "vehicle": ("motor-driven vehicle: hovering limit cycle on the voltage waveform, Floquet multipliers, full-state LQR",
+                "flapjax vehicle configs/vehicle_fourbar.toml --out results/vehicle",
+                "configs/vehicle_direct.toml (and configs/vejdani2022.toml)"),
 }
 
 

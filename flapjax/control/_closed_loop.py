@@ -195,10 +195,12 @@ def basin(p, x_star, u_star, K, P, scale_r, directions, sizes, n_beats: int, lo:
     """Fraction of random perturbations recovered, per size (one :func:`hover_closed_loop` batch).
 
     Arguments:
-        p, x_star, u_star, K, P, lo, hi, steps, k: as :func:`hover_closed_loop`;
-        scale_r: the state scale of the reduced coordinates; directions: [b, 12] perturbation
-        directions (unit scaled norm in reduced coordinates), ``x0 = x* + size * direction``;
-        sizes: perturbation sizes (scaled norm); n_beats: wingbeats.
+        p, x_star, u_star, K, P, lo, hi, steps, k: as :func:`hover_closed_loop`.
+        scale_r: the state scale of the reduced coordinates.
+        directions: [b, 12] perturbation directions of unit scaled norm in reduced coordinates
+            (``x0 = x* + size * direction``).
+        sizes: perturbation sizes (scaled norm).
+        n_beats: wingbeats.
 
     A sample is recovered when its status stays OK and its scaled reduced error after
     ``n_beats`` is below ``fraction`` of the initial one.

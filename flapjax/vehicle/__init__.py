@@ -1,4 +1,4 @@
-"""The vehicle: motors, gears, springs and linkages driving the hovering body (issue 13, phase 1).
+"""The vehicle: motors, gears, springs and linkages driving the hovering body (issue 13).
 
 Chain: drive trains (:class:`Drive`: :class:`flapjax.actuator.Motor`, :class:`flapjax.actuator.Gear`,
 friction, spring, stroke stops, and the map s -> phi, :class:`Direct` or :class:`FourBar`) ->
@@ -7,6 +7,12 @@ aero, passive pitch, optionally clamped) -> equations of motion (:func:`evaluate
 the hover body pulled back through the drive maps) -> voltage waveforms of the six inputs u
 (:func:`voltage`) -> one drive period with its energy integrals (:func:`wingbeat`, :func:`cycle`,
 :func:`trajectory`) and the Poincare map on the full state (:func:`vehicle_map`).
+
+Hover and control: the hovering limit cycle by shooting on the voltage waveform
+(:func:`find_vehicle_limit_cycle`, :class:`VehicleLimitCycle`), its Floquet multipliers
+(:func:`vehicle_floquet`), the full-state per-wingbeat LQR on the six waveform inputs
+(:func:`vehicle_lqr`) and its nonlinear closed loop (:func:`vehicle_closed_loop`); the study
+:func:`run` (``flapjax vehicle``) on the config kind ``vehicle`` (:func:`load_config`).
 
 State y = [x, y, z, roll, pitch, yaw, s_L, s_R, their rates (8), (i_L, i_R with inductance)].
 """
@@ -27,6 +33,13 @@ from ._model import (
 )
 from ._waveform import split_cosine, voltage, voltage_cosine, voltage_levels
 from ._wingbeat import DEFAULT_STEPS, INTEGRALS, cycle, trajectory, vehicle_map, wingbeat
+from ._hover import (CONTROL_NAMES, FREE_DEFAULT, LEVEL_CONTROL_NAMES, NEUTRAL_STATES, VehicleLimitCycle,
+                     controls_to_u, crank_shift, find_vehicle_limit_cycle, neutral_directions, peak_voltage,
+                     state_scale, u_to_controls, vehicle_floquet, vehicle_jacobians)
+from ._control import (RECOVERY_PERTURBATIONS, clip_inputs, input_scale, stabilizability, vehicle_closed_loop,
+                       vehicle_lqr, vehicle_recovery_metrics)
+from ._config import KIND, load_config, vehicle_params_from_config
+from ._study import README_FILES, STATE_NAMES, run
 
 __all__ = [
     # drive trains
@@ -38,4 +51,13 @@ __all__ = [
     "split_cosine", "voltage_cosine", "voltage_levels", "voltage",
     # one wingbeat
     "INTEGRALS", "DEFAULT_STEPS", "wingbeat", "cycle", "vehicle_map", "trajectory",
+    # hover
+    "CONTROL_NAMES", "LEVEL_CONTROL_NAMES", "NEUTRAL_STATES", "FREE_DEFAULT", "controls_to_u", "u_to_controls",
+    "state_scale", "neutral_directions", "crank_shift", "peak_voltage", "VehicleLimitCycle",
+    "find_vehicle_limit_cycle", "vehicle_jacobians", "vehicle_floquet",
+    # control
+    "RECOVERY_PERTURBATIONS", "input_scale", "clip_inputs", "stabilizability", "vehicle_lqr", "vehicle_closed_loop",
+    "vehicle_recovery_metrics",
+    # config and study
+    "KIND", "load_config", "vehicle_params_from_config", "README_FILES", "STATE_NAMES", "run",
 ]

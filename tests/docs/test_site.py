@@ -25,10 +25,11 @@ PAGES = {
 
 @pytest.fixture(scope="module")
 def site(tmp_path_factory):
-    """The site built in fast mode (no gallery scripts: placeholders for missing figures)."""
+    """The site built in fast mode (no gallery scripts: placeholders for missing figures); not ``-q``,
+    which hides the warnings that ``--strict`` turns into a failure."""
     out = tmp_path_factory.mktemp("site")
     env = dict(os.environ, FLAPJAX_DOCS_FAST="1", NO_MKDOCS_2_WARNING="1")
-    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-d", str(out)], cwd=ROOT,
+    proc = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-d", str(out)], cwd=ROOT,
                           env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-6000:]
     return out

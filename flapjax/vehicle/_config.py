@@ -1,0 +1,157 @@
+"""Config kind ``vehicle``: the hover body tables (``configs/vejdani2022.toml``) plus the drive train,
+motor, gear, spring, stops, linkage, waveform, limit-cycle, control and recovery tables
+(``configs/vehicle_direct.toml``; ``configs/vehicle_fourbar.toml`` is merged over it).
+
+Every default is written in its key's config unit (``unit``); values are SI inside.
+"""
+
+from __future__ import annotations
+
+from ..config import Config, ConfigError, Field, Kind, deep_merge, load
+
+__all__ = ["VEHICLE_SCHEMA", "KIND", "load_config", "vehicle_params_from_config"]
+
+
+def _hover_tables():
+    from ..hover import SCHEMA
+
+    return {t: SCHEMA[t] for t in ("body", "wing", "aero")}
+
+
+_TABLES = {
+    "drive": {
+        "kind": Field(str, "direct", choices=("direct", "fourbar"),
+                      doc="drive train: direct (phi = theta_m / N_g, cosine waveform) or fourbar (crank, levels)"),
+        "frequency": Field(float, 18.0, unit="Hz", positive=True,
+                           doc="drive frequency (given), or the initial guess when free_frequency"),
+        "free_frequency": Field(bool, False, doc="solve for the frequency (four-bar: required)"),
+    },
+    "motor": {
+        "resistance": Field(float, 8.8, unit="ohm", positive=True, doc="armature resistance R_a (0620B)"),
+        "torque_constant": Field(float, 1.09e-3, unit="N*m/A", positive=True, doc="K_a = back-EMF constant"),
+        "inertia": Field(float, 9.5e-10, unit="kg*m**2", nonnegative=True, doc="rotor inertia J_m"),
+        "damping": Field(float, 9.74e-9, unit="N*m*s/rad", nonnegative=True, doc="viscous damping B_m"),
+        "voltage_max": Field(float, 6.0, unit="V", positive=True,
+                             doc="voltage limit: hover above it is cannot_hover; the controller clips to it"),
+        "current_max": Field(float, 1.0, unit="A", positive=True, doc="current rating (reported against)"),
+        "friction": Field(float, 0.0, unit="N*m", nonnegative=True, doc="Coulomb friction torque on the shaft"),
+        "friction_speed": Field(float, 10.0, unit="rad/s", positive=True, doc="tanh smoothing speed of friction"),
+        "inductance": Field(float, 0.0, unit="H", nonnegative=True,
+                            doc="armature inductance (must be 0: the limit cycle is without it)"),
+    },
+    "gear": {
+        "ratio": Field(float, 10.0, positive=True, doc="N_g, motor turns per output turn (Zhang & Deng)"),
+        "inertia": Field(float, 5e-9, unit="kg*m**2", nonnegative=True, doc="gear inertia J_g"),
+        "efficiency": Field(float, 0.8, positive=True, max=1.0, doc="gear efficiency eta_g"),
+    },
+    "spring": {
+        "stiffness": Field(float, 5.83e-3, unit="N*m/rad", nonnegative=True, doc="torsion spring K_s on the stroke"),
+        "rest_angle": Field(float, 0.0, unit="deg", si="rad", doc="spring rest stroke angle"),
+    },
+    "stops": {
+        "angle": Field(float, 85.0, unit="deg", si="rad", positive=True, doc="stroke stops at +-angle"),
+        "stiffness": Field(float, 0.05, unit="N*m/rad", nonnegative=True, doc="contact stiffness (0: none)"),
+        "width": Field(float, 1.0, unit="deg", si="rad", positive=True, doc="smoothing width of the contact"),
+    },
+    "linkage": {
+        "L1": Field(float, 5.0, unit="mm", si="m", positive=True, doc="crank (four-bar)"),
+        "L2": Field(float, 29.479, unit="mm", si="m", positive=True, doc="coupler"),
+        "L3": Field(float, 6.8775, unit="mm", si="m", positive=True, doc="rocker"),
+        "L4": Field(float, 30.0, unit="mm", si="m", positive=True, doc="ground link"),
+        "gear_ratio": Field(float, 1.5, positive=True, doc="wing angle per rocker angle"),
+    },
+    "waveform": {
+        "amplitude": Field(float, 6.0, unit="V", doc="cosine: voltage amplitude A (initial, or held with free frequency)"),
+        "bias": Field(float, 0.0, unit="V", doc="cosine: voltage bias (initial guess)"),
+        "split_cycle": Field(float, 0.5, min=0.1, max=0.9, doc="split-cycle sigma (held mean)"),
+        "level_mean": Field(float, 3.5, unit="V", doc="levels: mean level (V_d + V_u) / 2 (initial guess)"),
+        "level_split": Field(float, 1.0, unit="V", doc="levels: V_d - V_u (held)"),
+        "level_width": Field(float, 0.02, positive=True, doc="levels: tanh switch width / period"),
+        "pitch_width": Field(float, 20.0, unit="rad/s", positive=True,
+                             doc="passive pitch switch width w in tanh(phi_dot / w) (~0.14 of the peak stroke rate)"),
+        "steps": Field(int, 160, positive=True, doc="Tsit5 steps per period"),
+        "settle": Field(int, 30, positive=True, doc="clamped periods for the initial guess"),
+    },
+    "limit_cycle": {
+        "max_iterations": Field(int, 40, positive=True, doc="Newton iterations"),
+        "tolerance": Field(float, 1e-11, positive=True, doc="Newton rtol = atol on the scaled residual"),
+    },
+    "control": {
+        "design": Field(bool, True, doc="optimise the LQR weights (else identity weights)"),
+        "starts": Field(int, 4, positive=True, doc="weight-design Adam starts"),
+        "steps": Field(int, 100, positive=True, doc="Adam steps per start"),
+        "rounds": Field(int, 5, positive=True, doc="sharpness-annealing rounds"),
+        "learning_rate": Field(float, 0.1, positive=True, doc="Adam learning rate on log weights"),
+        "log_weight_bound": Field(float, 3.0, positive=True, doc="box |log q|, |log r| <= this"),
+        "seed": Field(int, 0, nonnegative=True, doc="random seed of the starts"),
+    },
+    "recovery": {
+        "wingbeats": Field(int, 40, positive=True, doc="closed-loop wingbeats per perturbation"),
+        "pitch": Field(float, 5.0, unit="deg", si="rad", doc="nose-down pitch perturbation"),
+        "roll": Field(float, 5.0, unit="deg", si="rad", doc="roll perturbation"),
+        "altitude": Field(float, 10.0, unit="mm", si="m", doc="altitude offset"),
+    },
+    "output": {
+        "samples": Field(int, 400, positive=True, doc="plot samples per wingbeat"),
+    },
+}
+
+
+def vehicle_schema() -> dict:
+    """The hover body tables plus the vehicle tables."""
+    s = _hover_tables()
+    s.update(_TABLES)
+    return s
+
+
+VEHICLE_SCHEMA = vehicle_schema
+"""The ``vehicle`` kind's schema (a callable: the hover tables are imported on first use)."""
+
+
+def _prepare(defaults: dict, user: dict, file) -> dict:
+    """vejdani2022 and vehicle_direct with the hover-only keys of the shipped files dropped (vejdani2022's
+    [limit_cycle] and [output] are the hover study's), then the user file (validated in full)."""
+    schema = vehicle_schema()
+    shipped = {t: {k: v for k, v in tab.items() if k in schema[t]} for t, tab in defaults.items() if t in schema}
+    return deep_merge(shipped, user)
+
+
+def _check(values: dict, file) -> None:
+    if len(values["body"]["inertia"]) != 3:
+        raise ConfigError(file, "body.inertia", f"expected 3 values, got {len(values['body']['inertia'])}")
+    if values["drive"]["kind"] == "fourbar" and not values["drive"]["free_frequency"]:
+        raise ConfigError(file, "drive.free_frequency", "the four-bar's lift is set by its frequency: must be true")
+    if values["motor"]["inductance"] != 0.0:
+        raise ConfigError(file, "motor.inductance", "the hovering limit cycle is implemented without inductance: use 0")
+
+
+KIND = Kind("vehicle", vehicle_schema, defaults=("vejdani2022", "vehicle_direct"),
+            tables=tuple(_TABLES), check=_check, prepare=_prepare)
+"""The ``vehicle`` config kind, registered with the one loader."""
+
+
+def load_config(path=None) -> Config:
+    """The resolved vehicle config: ``path`` over ``configs/vehicle_direct.toml`` over vejdani2022's body."""
+    return load("vehicle", path)
+
+
+def vehicle_params_from_config(cfg):
+    """:class:`flapjax.vehicle.VehicleParams` of a resolved vehicle config (a Config or its values)."""
+    from ..actuator import Gear, Motor
+    from ..hover import params_from_config
+    from ..linkage import make_linkage
+    from ._drive import Direct, Drive, FourBar
+    from ._model import VehicleParams
+
+    c = getattr(cfg, "values", cfg)
+    body = params_from_config(Config("hover", c, "<vehicle>"))
+    m, g, sp, st, lk, wf = c["motor"], c["gear"], c["spring"], c["stops"], c["linkage"], c["waveform"]
+    fourbar = c["drive"]["kind"] == "fourbar"
+    tr = FourBar(make_linkage(lk["L1"], lk["L2"], lk["L3"], lk["L4"], lk["gear_ratio"])) if fourbar else Direct()
+    drive = Drive(motor=Motor(m["resistance"], m["torque_constant"], m["inertia"], m["damping"]),
+                  gear=Gear(g["ratio"], g["inertia"], g["efficiency"]), transmission=tr,
+                  spring_N_m_rad=sp["stiffness"], spring_rest_rad=sp["rest_angle"], friction_N_m=m["friction"],
+                  friction_speed_rad_s=m["friction_speed"], inductance_H=m["inductance"],
+                  stop_angle_rad=st["angle"], stop_stiffness_N_m_rad=st["stiffness"], stop_width_rad=st["width"])
+    return VehicleParams(body=body, drive=drive, pitch_width_rad_s=wf["pitch_width"], level_width=wf["level_width"],
+                         waveform="levels" if fourbar else "cosine")

@@ -1,0 +1,202 @@
+"""Per-wingbeat LQR of the vehicle on its six waveform inputs, over the full 16-dimensional state.
+
+Unlike the hover controller (:mod:`flapjax.control`, which acts on the 8-state quotient and
+leaves x, y, z and yaw neutral), the vehicle's LQR regulates every state, positions and
+heading included: u_k = clip(u* - K (y_k - y*)), set at the waveform's start and held for the
+wingbeat. Position is held through attitude (bias -> pitch -> x, amplitude difference -> roll
+-> y), altitude through the amplitude (or the level), heading through the split-cycle
+difference. The map is the vehicle's Poincare map (:func:`flapjax.vehicle.vehicle_jacobians`,
+less the crank's 2 pi turn for the four-bar), its Jacobians by forward-mode autodiff; the DARE
+and the weight design are :mod:`flapjax.control` (:func:`flapjax.control.dlqr`, the LQR-weight
+problem on the optimisation core, on the non-dimensional system: states / :func:`state_scale`,
+inputs / :func:`input_scale`). :func:`stabilizability` reports, by the PBH test, any mode with
+|lambda| >= 1 that the inputs cannot reach (then no gain makes every multiplier < 1).
+
+The nonlinear closed loop (:func:`vehicle_closed_loop`) is a ``lax.scan`` over the wingbeats,
+vmapped over the initial states, with the inputs clipped to the motor's voltage limit
+(:func:`clip_inputs`).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from ..compilation import program
+from ..status import Status
+from ._hover import crank_shift, state_scale
+from ._model import VehicleParams
+from ._wingbeat import wingbeat
+
+__all__ = ["RECOVERY_PERTURBATIONS", "input_scale", "clip_inputs", "stabilizability", "vehicle_lqr",
+           "vehicle_closed_loop", "vehicle_recovery_metrics"]
+
+RECOVERY_PERTURBATIONS = {
+    "pitch": (4, "nose-down pitch angle (+pitch turns body x toward -z)"),
+    "roll": (3, "roll angle"),
+    "altitude": (2, "altitude offset z"),
+}
+"""Perturbation name -> (state index, label) of the vehicle's recovery runs."""
+
+SIGMA_RANGE = (0.2, 0.8)
+"""Split-cycle limits of the closed loop."""
+
+
+def input_scale(p: VehicleParams):
+    """Scale of the six inputs in the LQR weights: 1 V for amplitudes, biases and levels, 0.05 for sigma."""
+    return np.array([1.0, 1.0, 0.05] * 2)
+
+
+def clip_inputs(p: VehicleParams, u, voltage_max):
+    """Keep the waveform within the voltage limit and sigma within :data:`SIGMA_RANGE`.
+
+    cosine: |bias| <= V_max, 0 <= A <= V_max - |bias| (so |V| <= V_max), attitude first: where an
+    amplitude is over its limit, both are lowered by the excess (the difference dA, the roll input, is
+    kept; lift gives way), then each is clipped; levels: |V_d|, |V_u| <= V_max.
+
+    Returns:
+        (u clipped [6], saturated: whether any limit was active).
+    """
+    u = jnp.reshape(jnp.asarray(u, jnp.float64), (2, 3))
+    vm = jnp.asarray(voltage_max, jnp.float64)
+    sig = jnp.clip(u[:, 2], *SIGMA_RANGE)
+    if p.waveform == "cosine":
+        b = jnp.clip(u[:, 1], -vm, vm)
+        # attitude first: lower both amplitudes together (keeping dA, the roll input) before clipping each
+        over = jnp.maximum(jnp.max(u[:, 0] - (vm - jnp.abs(b))), 0.0)
+        a = jnp.clip(u[:, 0] - over, 0.0, vm - jnp.abs(b))
+        c = jnp.stack([a, b, sig], axis=1)
+    else:
+        c = jnp.stack([jnp.clip(u[:, 0], -vm, vm), jnp.clip(u[:, 1], -vm, vm), sig], axis=1)
+    return c.reshape(-1), jnp.any(jnp.abs(c - u) > 1e-12)
+
+
+def stabilizability(A, B, tol: float = 1e-7) -> dict:
+    """PBH test: the modes with |lambda| >= 1 - 1e-9 for which rank [A - lambda I, B] < n.
+
+    Returns:
+        dict ``stabilizable`` (bool), ``unreachable`` (list of [Re, Im] of such modes),
+        ``controllability_rank`` (numerical rank of [B, AB, ..., A^{n-1} B], relative tol).
+    """
+    A, B = np.asarray(A), np.asarray(B)
+    n = A.shape[0]
+    bad = []
+    for lam in np.linalg.eigvals(A):
+        if abs(lam) >= 1 - 1e-9:
+            s = np.linalg.svd(np.hstack([A - lam * np.eye(n), B]), compute_uv=False)
+            if s[-1] < tol * s[0]:
+                bad.append([float(lam.real), float(lam.imag)])
+    blocks, M = [], B
+    for _ in range(n):
+        blocks.append(M / max(np.linalg.norm(M), 1e-300))
+        M = A @ M
+    s = np.linalg.svd(np.hstack(blocks), compute_uv=False)
+    return dict(stabilizable=not bad, unreachable=bad, controllability_rank=int(np.sum(s > 1e-10 * s[0])))
+
+
+def vehicle_lqr(A, B, sx, su, *, design: bool = True, starts: int = 4, steps: int = 100, rounds: int = 5,
+                lr: float = 0.1, bound: float = 3.0, seed: int = 0) -> dict:
+    """LQR gain of the vehicle's per-wingbeat map, identity weights or designed weights.
+
+    Arguments:
+        A, B: dP/dy [16, 16], dP/du [16, 6] (SI); sx, su: state and input scales;
+        design: optimise the diagonal weights (minimum closed-loop spectral radius,
+            :func:`flapjax.control.design_weights`) or keep identity weights;
+        starts, steps, rounds, lr, bound, seed: the weight design (:func:`flapjax.control.weight_options`).
+
+    Returns:
+        dict ``K`` [6, 16] (SI, u = u* - K (y - y*)), ``spectral_radius`` (max |eig(A - B K)|),
+        ``spectral_radius_identity``, ``eigenvalues`` (closed loop), ``q``, ``r``, ``status``
+        (``"ok"`` or why not), ``stabilizability`` (:func:`stabilizability`).
+    """
+    from ..control import design_weights, dlqr, scale_system, unscale_gain, weight_options, weight_problem
+
+    sx, su = np.asarray(sx), np.asarray(su)
+    At, Bt = scale_system(A, B, sx, su)
+    n, m = At.shape[0], Bt.shape[1]
+    stab = stabilizability(At, Bt)
+    r0 = dlqr(At, Bt, np.eye(n), np.eye(m))
+    rho0 = float(r0.spectral_radius)
+    Kt, q, r, status = np.asarray(r0.K), np.ones(n), np.ones(m), Status(int(r0.status)).name.lower()
+    if design:
+        problem = weight_problem(At, Bt, bound=bound)
+        wd = design_weights(problem, weight_options(problem, starts=starts, steps=steps, rounds=rounds, lr=lr,
+                                                    seed=seed), sensitivities=False)
+        if wd.status == "ok" and wd.spectral_radius < rho0:
+            Kt, q, r, status = np.asarray(wd.K), wd.q, wd.r, "ok"
+    K = unscale_gain(Kt, sx, su)
+    eig = np.linalg.eigvals(np.asarray(A) - np.asarray(B) @ K)
+    rho = float(np.max(np.abs(eig)))
+    if status == "ok" and not rho < 1.0:
+        status = "unstable"
+    return dict(K=K, spectral_radius=rho, spectral_radius_identity=rho0, eigenvalues=eig, q=np.asarray(q),
+                r=np.asarray(r), status=status, stabilizability=stab)
+
+
+@program
+def _scan(p, y_star, u_star, T, K, Y0, n_beats: int, voltage_max, steps: int):
+    shift = crank_shift(p)
+
+    def one(y0):
+        def beat(carry, _):
+            y, st = carry
+            ur = u_star - K @ (y - y_star)
+            u, sat = clip_inputs(p, ur, voltage_max)
+            y1, _, s = wingbeat(p, y, u, T, steps=steps)
+            y1 = y1 - shift
+            s = jnp.where(jnp.all(jnp.isfinite(y1)), s, jnp.int32(Status.UNSTABLE))
+            live = st == Status.OK
+            y2 = jnp.where(live, y1, y)
+            st1 = jnp.where(live, jnp.maximum(st, s), st).astype(jnp.int32)
+            return (y2, st1), (y2, u, sat, st1)
+
+        _, (ys, us, sats, sts) = jax.lax.scan(beat, (y0, jnp.int32(Status.OK)), None, length=n_beats)
+        return jnp.concatenate([y0[None], ys]), us, sats, sts
+
+    return jax.vmap(one)(Y0)
+
+
+def vehicle_closed_loop(p: VehicleParams, y_star, u_star, T, K, Y0, n_beats: int, voltage_max: float, *,
+                        steps: int) -> list[dict]:
+    """The nonlinear per-wingbeat closed loop from a batch of initial states, in one program.
+
+    Returns:
+        a list (one per row of Y0) of dicts ``y`` [N+1, 16] (the crank's turns removed), ``u`` [N, 6]
+        (applied), ``saturated`` [N], ``status`` (worst; a run stops at its first failed wingbeat).
+    """
+    f = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
+    out = _scan(p, f(y_star), f(u_star), f(T), f(K), f(Y0), int(n_beats), f(voltage_max), int(steps))
+    ys, us, sats, sts = (np.asarray(a) for a in out)
+    runs = []
+    for i in range(ys.shape[0]):
+        bad = np.flatnonzero(sts[i] != Status.OK)
+        n = int(bad[0]) + 1 if bad.size else int(n_beats)
+        runs.append(dict(y=ys[i, :n + 1], u=us[i, :n], saturated=sats[i, :n].astype(bool),
+                         status=int(sts[i, n - 1]) if n else int(Status.OK)))
+    return runs
+
+
+def vehicle_recovery_metrics(run: dict, y_star, u_star, sx, su, *, fraction: float = 0.01) -> dict:
+    """Recovery of one closed-loop run, in the form of ``flapjax control``'s recoveries.
+
+    The error is the scaled full-state norm |(y_k - y*) / sx| (positions and heading included).
+
+    Returns:
+        dict ``wingbeats_to_1pct`` (beats until the error stays below ``fraction`` of the initial;
+        None if not within the run), ``max_period_change`` (0: the frequency is held),
+        ``max_input_change`` (max |u_k - u*| / su), ``max_voltage_change_V``, ``saturated``,
+        ``saturated_beats``, ``final_error`` (relative), ``errors`` [N+1].
+    """
+    d = (np.asarray(run["y"]) - np.asarray(y_star)) / np.asarray(sx)
+    e = np.linalg.norm(d, axis=1)
+    rel = e / e[0]
+    above = np.flatnonzero(rel >= fraction)
+    k = int(above[-1] + 1) if above.size else 0
+    reached = k < len(rel) and run["status"] == Status.OK
+    du = np.asarray(run["u"]) - np.asarray(u_star)[None]
+    volt = np.abs(du.reshape(-1, 2, 3)[:, :, :2]) if du.size else np.zeros(1)
+    return dict(wingbeats_to_1pct=k if reached else None, max_period_change=0.0,
+                max_input_change=float(np.max(np.abs(du) / np.asarray(su))) if du.size else 0.0,
+                max_voltage_change_V=float(np.max(volt)), saturated=bool(np.any(run["saturated"])),
+                saturated_beats=int(np.sum(run["saturated"])), final_error=float(rel[-1]), errors=rel)

@@ -1,0 +1,381 @@
+"""The vehicle's hovering limit cycle: voltage waveform (and frequency) such that the full state is periodic.
+
+Unknowns. The state y(0) at the waveform's start with the four neutral coordinates
+x = y = z = yaw = 0 (the gauge of the hover symmetries: 12 free states), plus four of the
+seven control coordinates k = (T, c) (:data:`CONTROL_NAMES`): the period and the six
+symmetric/antisymmetric waveform coordinates c = (mean, right-minus-left difference) of each
+waveform parameter, u_L = mean - d / 2, u_R = mean + d / 2 (:func:`controls_to_u`).
+
+* direct drive (``"cosine"`` waveform, per motor [A, bias, sigma]):
+  c = (A, bias, sigma, dA, dbias, dsigma). Default free set (A, bias, dA, dsigma) with T
+  given: lift, pitch (the bias shifts the mean stroke and the centre of pressure), roll and
+  yaw, the steering of motor-driven hummingbird robots. With the frequency free,
+  (T, bias, dA, dsigma) with A held: "at this voltage, at what frequency does it hover".
+* four-bar (``"levels"`` waveform, per motor [V_d, V_u, sigma]): c = (V_m, V_s, sigma,
+  dV_m, dV_s, dsigma) with V_d = V_m + V_s / 2, V_u = V_m - V_s / 2. The crank turns
+  2 pi per period, s(T) = s(0) + 2 pi; the stroke is fixed by the geometry, so lift is
+  set by the frequency and T must be free. Default free set (T, V_m, dV_m, dsigma), the
+  down/up split V_s and the mean split-cycle sigma held: T sets lift; the crank's phase
+  relative to the waveform (a free state) and the mean level V_m together lock the crank
+  to one turn per period and balance the pitch moment; dV_m (one crank driven harder)
+  rolls, dsigma yaws.
+
+Equations: the 16 residuals (y(T) - y(0) - 2 pi e_s [four-bar]) / scale (:func:`state_scale`),
+single shooting over one period (the body's unstable multipliers are moderate, ~|lambda| < 10
+per period, so single shooting is well posed). Square: 12 + len(free) must be 16.
+
+Solver: Newton steps (LU) globalised by a backtracking Armijo line search on 0.5 |r|^2
+(``optimistix.least_squares`` with :class:`_LineSearchNewton`), then a plain Newton
+``optimistix.root_find`` from its result (one step when converged) whose implicit-function-theorem
+adjoint (``ImplicitAdjoint``) carries the derivative: never an unrolled loop. The line search is what
+the four-bar needs: the two cranks' differential phase against the waveform is only weakly locked
+(by V_s), so the Jacobian is ill-conditioned (cond ~3e4 at the clamped guess, ~3e6 at the root; the
+smallest singular direction is s_L - s_R with dV_m, dsigma) and full Newton steps leave the basin
+(NaN); with the line search the shipped four-bar (V_s = 1 V) converges in ~11 steps to residual 1e-14
+(20.60 Hz, V_m = 3.716 V). The direct drive takes full steps as before.
+
+Initial guess: the drive's periodic state with the body clamped (``settle`` clamped periods
+from rest, which the damped drive forgets), the body at rest at the origin.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import lineax as lx
+import numpy as np
+import optimistix as optx
+
+from ..compilation import program
+from ..status import Status
+from ._model import VehicleParams
+from ._wingbeat import wingbeat
+
+__all__ = ["CONTROL_NAMES", "LEVEL_CONTROL_NAMES", "NEUTRAL_STATES", "FREE_DEFAULT", "controls_to_u",
+           "u_to_controls", "state_scale", "neutral_directions", "VehicleLimitCycle", "find_vehicle_limit_cycle",
+           "vehicle_jacobians", "vehicle_floquet", "crank_shift", "peak_voltage"]
+
+CONTROL_NAMES = ("T", "A", "bias", "sigma", "dA", "dbias", "dsigma")
+"""The seven control coordinates of the cosine waveform: period [s], mean amplitude, bias [V], split-cycle,
+and their right-minus-left differences."""
+LEVEL_CONTROL_NAMES = ("T", "V_mean", "V_split", "sigma", "dV_mean", "dV_split", "dsigma")
+"""The seven control coordinates of the levels waveform: period, mean level (V_d + V_u) / 2, split V_d - V_u,
+split-cycle sigma, and their right-minus-left differences."""
+NEUTRAL_STATES = (0, 1, 2, 5)
+"""x, y, z, yaw: neutral under the hover symmetries (fixed to 0 at t = 0 in the limit-cycle solve)."""
+FREE_DEFAULT = {"cosine": (1, 2, 4, 6), "cosine_free_T": (0, 2, 4, 6), "levels": (0, 1, 4, 6)}
+"""Default free control coordinates (indices into :data:`CONTROL_NAMES`)."""
+
+_FREE_STATES = np.array([i for i in range(16) if i not in NEUTRAL_STATES])
+
+
+def controls_to_u(p: VehicleParams, k):
+    """Control coordinates k = (T, c [6]) -> (u [6] = [left 3, right 3] of :mod:`._waveform`, T)."""
+    T, c = k[0], k[1:7]
+    mean, d = c[:3], c[3:6]
+    L, R = mean - 0.5 * d, mean + 0.5 * d
+    if p.waveform == "levels":  # (V_m, V_s, sigma) -> (V_d, V_u, sigma)
+        L = jnp.stack([L[0] + 0.5 * L[1], L[0] - 0.5 * L[1], L[2]])
+        R = jnp.stack([R[0] + 0.5 * R[1], R[0] - 0.5 * R[1], R[2]])
+    return jnp.concatenate([L, R]), T
+
+
+def u_to_controls(p: VehicleParams, u, T):
+    """Inverse of :func:`controls_to_u`: (u [6], T) -> k [7]."""
+    u = jnp.reshape(jnp.asarray(u, jnp.float64), (2, 3))
+    if p.waveform == "levels":
+        u = jnp.stack([0.5 * (u[:, 0] + u[:, 1]), u[:, 0] - u[:, 1], u[:, 2]], axis=1)
+    mean, d = 0.5 * (u[0] + u[1]), u[1] - u[0]
+    return jnp.concatenate([jnp.atleast_1d(jnp.asarray(T, jnp.float64)), mean, d])
+
+
+def crank_shift(p: VehicleParams):
+    """The shift of the state over one period: 2 pi on s_L, s_R for the four-bar (crank), else 0 [16]."""
+    from ._drive import FourBar
+
+    turn = 2 * jnp.pi if isinstance(p.drive.transmission, FourBar) else 0.0
+    return jnp.zeros(p.n_states).at[6:8].set(turn)
+
+
+def state_scale(p: VehicleParams, T):
+    """Scale of the 16 states: wing length for positions, 1 rad for angles and drive angles, / T for rates."""
+    S = p.body.wing_length
+    base = jnp.stack([S, S, S, 1.0, 1.0, 1.0, 1.0, 1.0])
+    return jnp.concatenate([base, base / T])
+
+
+def peak_voltage(p: VehicleParams, u):
+    """Largest |V| of the waveform per motor [2] (cosine: |bias| + |A|; levels: max(|V_d|, |V_u|))."""
+    u = jnp.reshape(jnp.asarray(u), (2, 3))
+    if p.waveform == "cosine":
+        return jnp.abs(u[:, 1]) + jnp.abs(u[:, 0])
+    return jnp.maximum(jnp.abs(u[:, 0]), jnp.abs(u[:, 1]))
+
+
+def neutral_directions(y_star):
+    """Generators of the hover symmetries at y*: translations in x, y, z and yaw about the global z axis.
+
+    Returns:
+        [4, 16]; each is an eigenvector of dP/dy with multiplier 1.
+    """
+    y = np.asarray(y_star)
+    V = np.zeros((4, y.shape[0]))
+    V[0, 0] = V[1, 1] = V[2, 2] = 1.0
+    V[3, [0, 1, 5, 8, 9]] = [-y[1], y[0], 1.0, -y[9], y[8]]
+    return V
+
+
+class _Shooting(eqx.Module):
+    p: VehicleParams
+    steps: int = eqx.field(static=True)
+    free: tuple = eqx.field(static=True)
+
+    def unpack(self, z, k_fixed):
+        k = k_fixed.at[jnp.asarray(self.free)].set(z[12:])
+        y0 = jnp.zeros(16).at[jnp.asarray(_FREE_STATES)].set(z[:12]) * state_scale(self.p, k[0])
+        return y0, k
+
+    def pack(self, y0, k):
+        return jnp.concatenate([(y0 / state_scale(self.p, k[0]))[_FREE_STATES], k[jnp.asarray(self.free)]])
+
+    def residual(self, z, k_fixed):
+        y0, k = self.unpack(z, k_fixed)
+        u, T = controls_to_u(self.p, k)
+        y1, _, st = wingbeat(self.p, y0, u, T, steps=self.steps)
+        return (y1 - y0 - crank_shift(self.p)) / state_scale(self.p, T), st
+
+
+class _LineSearchNewton(optx.AbstractGaussNewton):
+    """Newton (the Gauss-Newton step of a square system, LU) with a backtracking Armijo line search on
+    0.5 |r|^2: the globalisation the four-bar needs (module docstring, "Solver")."""
+
+    rtol: float
+    atol: float
+    norm: object = optx.max_norm
+    descent: optx.NewtonDescent = optx.NewtonDescent(linear_solver=lx.LU())
+    search: optx.BacktrackingArmijo = optx.BacktrackingArmijo(decrease_factor=0.5, slope=1e-4)
+    verbose: object = eqx.field(static=True, default=lambda *a, **k: None)
+
+
+def _newton(prob: _Shooting, z0, k_fixed, rtol, atol, max_steps):
+    fn = lambda z, a: prob.residual(z, a)[0]  # noqa: E731
+    # globalised phase: line-search Newton, no derivative through its iterations (stop_gradient) ...
+    ls = optx.least_squares(fn, _LineSearchNewton(rtol=rtol, atol=atol), jax.lax.stop_gradient(z0),
+                            args=jax.lax.stop_gradient(k_fixed), max_steps=4 * max_steps, throw=False)
+    z1 = jnp.where(jnp.all(jnp.isfinite(ls.value)), ls.value, z0)
+    # ... then plain Newton from there (converged: one step), whose implicit-function-theorem adjoint
+    # carries the derivative of the root with respect to the parameters.
+    sol = optx.root_find(fn, optx.Newton(rtol=rtol, atol=atol, linear_solver=lx.LU()), jax.lax.stop_gradient(z1),
+                         args=k_fixed, max_steps=max_steps, throw=False, adjoint=optx.ImplicitAdjoint())
+    r, st = prob.residual(sol.value, k_fixed)
+    ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(sol.value))
+    return sol.value, ok, ls.stats["num_steps"] + sol.stats["num_steps"], jnp.max(jnp.abs(r)), st
+
+
+_solve = program(_newton, name="flapjax.vehicle.limit_cycle_newton")
+
+
+@program
+def _settle(p, y0, u, T, n, steps):
+    pc = dataclasses.replace(p, clamped=True)
+
+    def body(y, _):
+        y1 = wingbeat(pc, y, u, T, steps=steps)[0]
+        return y1 - crank_shift(p), None
+
+    return jax.lax.scan(body, y0, None, length=n)[0]
+
+
+@program
+def _jacobians(p, y, u, T, steps):
+    def f(y_, u_):
+        y1, _, st = wingbeat(p, y_, u_, T, steps=steps)
+        return y1, (y1, st)
+
+    (A, B), (y1, st) = jax.jacfwd(f, argnums=(0, 1), has_aux=True)(y, u)
+    return y1, A, B, st
+
+
+def vehicle_jacobians(p: VehicleParams, y, u, T, steps: int):
+    """The Poincare map with its Jacobians: (P(y, u) [16], dP/dy [16, 16], dP/du [16, 6], status), jitted.
+
+    For the four-bar, P includes the crank's 2 pi turn (subtract :func:`crank_shift` for the fixed point).
+    """
+    f = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
+    return _jacobians(p, f(y), f(u), f(T), int(steps))
+
+
+@dataclasses.dataclass
+class VehicleLimitCycle:
+    """A hovering limit cycle of the vehicle (host-side results, SI).
+
+    Attributes:
+        y_star: state at the waveform's start [16]; u_star: waveform inputs [6] (left 3, right 3);
+        controls: the seven control coordinates k = (T, c); period_s: T.
+        free: indices of the solved control coordinates; names: :data:`CONTROL_NAMES` or
+            :data:`LEVEL_CONTROL_NAMES`.
+        periodicity_residual: max |P(y*) - y* - shift| / scale.
+        mean_force_N, mean_moment_Nm: cycle means of the aero force and moment (global, about the CoM).
+        weight_N: the vehicle's weight.
+        power: per motor [2] cycle means [W]: ``electrical`` mean(V i), ``copper``, ``motor_loss``,
+            ``gear_loss``, ``mechanical`` (delivered to the drive), and ``aero`` (the total
+            aerodynamic power, > 0 taken by the air).
+        current_peak_A, voltage_peak_V: per motor [2]. stroke_amplitude_deg: max |phi| per wing;
+        stroke_half_range_deg: (max phi - min phi) / 2 per wing; stroke_mean_deg: mid-range.
+        voltage_needed_V: the peak voltage the hover waveform needs (max over motors).
+        status: a :class:`Status` code (``CANNOT_HOVER`` when voltage_needed_V > voltage_max).
+        iterations: Newton steps. steps: Tsit5 steps per period.
+    """
+
+    y_star: np.ndarray
+    u_star: np.ndarray
+    controls: np.ndarray
+    period_s: float
+    free: tuple
+    names: tuple
+    periodicity_residual: float
+    mean_force_N: np.ndarray
+    mean_moment_Nm: np.ndarray
+    weight_N: float
+    power: dict
+    current_peak_A: np.ndarray
+    voltage_peak_V: np.ndarray
+    stroke_amplitude_deg: np.ndarray
+    stroke_half_range_deg: np.ndarray
+    stroke_mean_deg: np.ndarray
+    voltage_needed_V: float
+    voltage_max_V: float
+    status: int
+    iterations: int
+    steps: int
+
+    @property
+    def frequency_hz(self) -> float:
+        """1 / T [Hz]."""
+        return 1.0 / self.period_s
+
+
+def _free_set(p: VehicleParams, free):
+    if free is None:
+        free = FREE_DEFAULT["levels" if p.waveform == "levels" else "cosine"]
+    free = tuple(int(i) for i in free)
+    if len(set(free)) != len(free) or any(not 0 <= i < 7 for i in free):
+        raise ValueError(f"free must be distinct indices into {CONTROL_NAMES}, got {free}")
+    if 12 + len(free) != 16:
+        raise ValueError(f"the hover system is square only with 4 free control coordinates (12 free states + free = "
+                         f"16 equations); got {len(free)}: {free}")
+    return free
+
+
+def _crank_guess(p, k, steps, settle, iters: int = 8):
+    """Four-bar initial guess, body clamped: the mean level that locks the cranks to one turn per period
+    (secant) and the period for lift = weight (lift ~ f^2 at a fixed stroke), alternately."""
+    from ._wingbeat import cycle
+
+    pc = dataclasses.replace(p, clamped=True)
+    W = float(p.body.weight)
+    y = jnp.zeros(16)
+
+    def measure(k, y):
+        u, T = controls_to_u(p, k)
+        y = _settle(p, y, u, T, settle, steps)
+        y = y.at[6:8].set(jnp.mod(y[6:8], 2 * jnp.pi))
+        y1, I, _ = cycle(pc, y, u, T, steps)
+        return y, float(jnp.mean(y1[6:8] - y[6:8])) / (2 * np.pi) - 1.0, float(I["force"][2] / T) / W
+
+    y, e, F = measure(k, y)
+    prev = None
+    for _ in range(iters):
+        slope = 0.15 if prev is None or prev[1] == e else (e - prev[1]) / (float(k[1]) - prev[0])
+        prev = (float(k[1]), e)
+        k = k.at[1].add(-e / slope)
+        if np.isfinite(F) and F > 0:
+            k = k.at[0].multiply(np.sqrt(F) if abs(e) < 0.02 else 1.0)
+        y, e, F = measure(k, y)
+        if abs(e) < 1e-4 and abs(F - 1) < 1e-3:
+            break
+    return y, k
+
+
+def find_vehicle_limit_cycle(p: VehicleParams, u0, T0, *, free=None, steps: int = 200, settle: int = 30,
+                             rtol: float = 1e-11, atol: float = 1e-11, max_steps: int = 40,
+                             voltage_max: float = np.inf, samples: int = 400) -> VehicleLimitCycle:
+    """The hovering limit cycle of the vehicle (module docstring).
+
+    Arguments:
+        p: parameters (free body: ``clamped=False``); u0: initial waveform inputs [6]; T0: initial
+            (or given) period [s]; free: indices into :data:`CONTROL_NAMES` of the four solved
+            coordinates (default :data:`FREE_DEFAULT`); steps: Tsit5 steps per period;
+            settle: clamped periods for the initial drive state; rtol, atol, max_steps: Newton;
+            voltage_max: the motors' voltage limit [V] (above it: ``CANNOT_HOVER``);
+            samples: points of the dense pass for the peaks.
+
+    Returns:
+        a :class:`VehicleLimitCycle`.
+    """
+    from ._wingbeat import cycle, trajectory
+
+    if p.clamped:
+        raise ValueError("the hovering limit cycle needs a free body (clamped = False)")
+    if p.n_states != 16:
+        raise ValueError("the hovering limit cycle is implemented without inductance (16 states)")
+    free = _free_set(p, free)
+    f64 = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
+    u0, T0 = f64(u0), f64(T0)
+    k0 = u_to_controls(p, u0, T0)
+    if float(crank_shift(p)[6]) != 0.0:
+        y0, k0 = _crank_guess(p, k0, int(steps), int(settle))
+        u0, T0 = controls_to_u(p, k0)
+    else:
+        y0 = _settle(p, jnp.zeros(16), u0, T0, int(settle), int(steps))
+    prob = _Shooting(p, int(steps), free)
+    z, ok, nit, res, st = _solve(prob, prob.pack(y0, k0), k0, float(rtol), float(atol), int(max_steps))
+    y, k = prob.unpack(z, k0)
+    u, T = controls_to_u(p, k)
+    y1, I, st1 = cycle(p, y, u, T, int(steps))
+    Tf = float(T)
+    per = float(jnp.max(jnp.abs((y1 - y - crank_shift(p)) / state_scale(p, T))))
+    ts = jnp.linspace(0.0, Tf, int(samples))
+    tr, _ = trajectory(p, y, u, T, ts, int(steps))
+    phi = np.degrees(np.asarray(tr["phi"]))
+    power = {name: np.asarray(I[name]) / Tf for name in ("electrical", "copper", "motor_loss", "gear_loss",
+                                                          "mechanical")}
+    power["aero"] = -float(I["aero_work"]) / Tf
+    vpk = np.asarray(peak_voltage(p, u))
+    need = float(np.max(vpk))
+    status = Status.OK
+    if not (bool(ok) and int(st) == 0 and int(st1) == 0 and per <= 1e-9):
+        status = Status.MAX_STEPS if int(st1) != 0 else Status.NOT_CONVERGED
+    elif need > voltage_max:
+        status = Status.CANNOT_HOVER
+    return VehicleLimitCycle(
+        y_star=np.asarray(y), u_star=np.asarray(u), controls=np.asarray(k), period_s=Tf, free=free,
+        names=LEVEL_CONTROL_NAMES if p.waveform == "levels" else CONTROL_NAMES, periodicity_residual=per,
+        mean_force_N=np.asarray(I["force"]) / Tf, mean_moment_Nm=np.asarray(I["moment"]) / Tf,
+        weight_N=float(p.body.weight), power=power,
+        current_peak_A=np.max(np.abs(np.asarray(tr["current"])), axis=0), voltage_peak_V=vpk,
+        stroke_amplitude_deg=np.max(np.abs(phi), axis=0), stroke_half_range_deg=0.5 * (phi.max(0) - phi.min(0)),
+        stroke_mean_deg=0.5 * (phi.max(0) + phi.min(0)), voltage_needed_V=need, voltage_max_V=float(voltage_max),
+        status=int(status), iterations=int(nit), steps=int(steps))
+
+
+def vehicle_floquet(p: VehicleParams, y_star, u_star, T, steps: int) -> dict:
+    """Floquet multipliers of the vehicle's Poincare map at its limit cycle.
+
+    Returns:
+        dict ``multipliers`` [16] complex by decreasing modulus; ``neutral`` [16] bool (the four
+        nearest 1, belonging to x, y, z, yaw); ``neutral_residual`` max |A v - v| over the
+        symmetry generators (:func:`neutral_directions`); ``A`` = dP/dy, ``B`` = dP/du.
+    """
+    _, A, B, _ = vehicle_jacobians(p, y_star, u_star, T, steps)
+    A = np.asarray(A)
+    lam = np.linalg.eigvals(A)
+    lam = lam[np.argsort(-np.abs(lam), kind="stable")]
+    neutral = np.zeros(lam.shape[0], bool)
+    neutral[np.argsort(np.abs(lam - 1.0), kind="stable")[:4]] = True
+    V = neutral_directions(y_star)
+    return dict(multipliers=lam, neutral=neutral, neutral_residual=float(np.max(np.abs(V @ A.T - V))), A=A,
+                B=np.asarray(B))

@@ -1,0 +1,262 @@
+"""The vehicle study: config -> hovering limit cycle -> Floquet multipliers -> full-state LQR -> recoveries.
+
+``flapjax vehicle`` runs :func:`run`: the limit cycle of the motor-driven vehicle
+(:func:`flapjax.vehicle.find_vehicle_limit_cycle`), the multipliers of its Poincare map, the
+per-wingbeat LQR on the six waveform inputs over all 16 states (:func:`flapjax.vehicle.vehicle_lqr`),
+the nonlinear recoveries from a nose-down pitch, a roll and an altitude offset, and the figures.
+"""
+
+from __future__ import annotations
+
+import functools
+import time
+
+import numpy as np
+
+from ..study import Study
+
+__all__ = ["run", "README_FILES", "STATE_NAMES"]
+
+STATE_NAMES = ["x", "y", "z", "roll", "pitch", "yaw", "s_L", "s_R", "x_dot", "y_dot", "z_dot", "roll_dot",
+               "pitch_dot", "yaw_dot", "s_L_dot", "s_R_dot"]
+"""Names of the 16 vehicle states (body pose, drive angles, their rates)."""
+
+README_FILES = {
+    "summary.json": "the hovering limit cycle (frequency, inputs u*, state x*, residual, mean force vs weight, "
+                    "powers, peak current, stroke amplitude, Floquet multipliers), the LQR (spectral radius, gain, "
+                    "recoveries), status, resolved config and provenance",
+    "wingbeat.png": "wing stroke angles, motor voltages and currents over one wingbeat",
+    "power_flow.png": "mean power flow per motor: electrical -> copper, motor and gear losses, mechanical -> aero",
+    "recovery.png": "body states during the closed-loop recoveries",
+}
+"""What each file of a ``flapjax vehicle`` output folder is (its README.txt)."""
+
+
+def run(config=None) -> Study:
+    """Run the vehicle study.
+
+    Arguments:
+        config: a vehicle :class:`~flapjax.config.Config`, a TOML path, a raw dict (merged over
+            the shipped ``vehicle_direct.toml``) or ``None`` (the shipped file).
+
+    Returns:
+        a :class:`~flapjax.study.Study` (summary keys: ``drive``, ``frequency_hz``, ``u_star``,
+        ``x_star``, ``periodicity_residual``, ``mean_force_N``, ``weight_N``, the powers,
+        ``current_peak_A``, ``stroke_amplitude_deg``, ``floquet_multipliers``, ``lqr``, ``status``).
+    """
+    import jax.numpy as jnp
+
+    from ..config import resolve
+    from ..progress import progress
+    from ..status import Status
+    from ._config import vehicle_params_from_config
+    from ._control import (RECOVERY_PERTURBATIONS, input_scale, vehicle_closed_loop, vehicle_lqr,
+                           vehicle_recovery_metrics)
+    from ._hover import FREE_DEFAULT, find_vehicle_limit_cycle, state_scale, vehicle_floquet
+    from ._wingbeat import trajectory
+
+    cfg = resolve("vehicle", config)
+    c = cfg.values
+    p = vehicle_params_from_config(cfg)
+    wf, dr, mo = c["waveform"], c["drive"], c["motor"]
+    steps = int(wf["steps"])
+    T0 = 1.0 / dr["frequency"]
+    if p.waveform == "cosine":
+        u0 = np.array([wf["amplitude"], wf["bias"], wf["split_cycle"]] * 2)
+        free = FREE_DEFAULT["cosine_free_T" if dr["free_frequency"] else "cosine"]
+    else:
+        u0 = np.array([wf["level_mean"] + wf["level_split"] / 2, wf["level_mean"] - wf["level_split"] / 2,
+                       wf["split_cycle"]] * 2)
+        free = FREE_DEFAULT["levels"]
+    vmax = float(mo["voltage_max"])
+    bar = progress(total=5, desc="vehicle", unit="stage")
+    t0 = time.perf_counter()
+    lc = find_vehicle_limit_cycle(p, u0, T0, free=free, steps=steps, settle=int(wf["settle"]),
+                                  rtol=c["limit_cycle"]["tolerance"], atol=c["limit_cycle"]["tolerance"],
+                                  max_steps=int(c["limit_cycle"]["max_iterations"]), voltage_max=vmax,
+                                  samples=int(c["output"]["samples"]))
+    solve_s = time.perf_counter() - t0
+    bar.update(1)
+    T = lc.period_s
+    found = lc.status in (Status.OK, Status.CANNOT_HOVER)
+    fl = vehicle_floquet(p, lc.y_star, lc.u_star, T, steps) if found else None
+    bar.update(1)
+    sx, su = np.asarray(state_scale(p, T)), input_scale(p)
+    lqr, recovery, runs = None, [], {}
+    if found:
+        cc = c["control"]
+        lqr = vehicle_lqr(fl["A"], fl["B"], sx, su, design=cc["design"], starts=cc["starts"], steps=cc["steps"],
+                          rounds=cc["rounds"], lr=cc["learning_rate"], bound=cc["log_weight_bound"], seed=cc["seed"])
+    bar.update(1)
+    if lqr is not None and lqr["status"] == "ok":
+        rc = c["recovery"]
+        names = list(RECOVERY_PERTURBATIONS)
+        Y0 = np.repeat(lc.y_star[None], len(names), axis=0)
+        for i, name in enumerate(names):
+            Y0[i, RECOVERY_PERTURBATIONS[name][0]] += rc[name]
+        sims = vehicle_closed_loop(p, lc.y_star, lc.u_star, T, lqr["K"], Y0, int(rc["wingbeats"]), vmax, steps=steps)
+        for i, name in enumerate(names):
+            idx = RECOVERY_PERTURBATIONS[name][0]
+            met = vehicle_recovery_metrics(sims[i], lc.y_star, lc.u_star, sx, su)
+            recovery.append(dict(perturbation=name, size=rc[name], state_index=idx,
+                                 wingbeats_to_1pct=met["wingbeats_to_1pct"],
+                                 max_period_change=met["max_period_change"],
+                                 max_input_change=met["max_input_change"],
+                                 max_voltage_change_V=met["max_voltage_change_V"], saturated=met["saturated"],
+                                 saturated_beats=met["saturated_beats"], final_error=met["final_error"],
+                                 final_offset=float(sims[i]["y"][-1, idx] - lc.y_star[idx]),
+                                 status=Status(sims[i]["status"]).name.lower()))
+            runs[name] = sims[i]
+    bar.update(1)
+    ts = np.linspace(0.0, T, int(c["output"]["samples"]))
+    tr, _ = trajectory(p, jnp.asarray(lc.y_star), jnp.asarray(lc.u_star), jnp.asarray(T), jnp.asarray(ts), steps)
+    tr = {k: np.asarray(v) for k, v in tr.items()}
+    bar.update(1)
+    bar.close()
+
+    status_code = lc.status
+    if found and status_code == Status.OK:
+        if lqr["status"] != "ok":
+            status_code = Status.UNSTABLE
+        elif any(r["status"] != "ok" or r["wingbeats_to_1pct"] is None for r in recovery):
+            status_code = Status.NOT_CONVERGED
+    status = Status(status_code).name.lower()
+    pw = lc.power
+    lam = fl["multipliers"] if fl is not None else np.array([])
+    summary = {
+        "drive": dr["kind"],
+        "frequency_hz": lc.frequency_hz,
+        "period_s": T,
+        "u_star": lc.u_star,
+        "u_names": ["V_d_L", "V_u_L", "sigma_L", "V_d_R", "V_u_R", "sigma_R"] if p.waveform == "levels"
+        else ["A_L", "bias_L", "sigma_L", "A_R", "bias_R", "sigma_R"],
+        "controls": dict(zip(lc.names, lc.controls.tolist())),
+        "free": [lc.names[i] for i in lc.free],
+        "x_star": lc.y_star,
+        "x_names": STATE_NAMES,
+        "periodicity_residual": lc.periodicity_residual,
+        "mean_force_N": lc.mean_force_N,
+        "mean_moment_Nm": lc.mean_moment_Nm,
+        "weight_N": lc.weight_N,
+        "force_error_N": float(lc.mean_force_N[2] - lc.weight_N),
+        "power_electrical_W": pw["electrical"],
+        "power_copper_W": pw["copper"],
+        "power_motor_loss_W": pw["motor_loss"],
+        "power_gear_loss_W": pw["gear_loss"],
+        "power_mechanical_W": pw["mechanical"],
+        "power_aero_W": pw["aero"],
+        "current_peak_A": lc.current_peak_A,
+        "current_max_A": float(mo["current_max"]),
+        "voltage_peak_V": lc.voltage_peak_V,
+        "voltage_needed_V": lc.voltage_needed_V,
+        "voltage_max_V": vmax,
+        "stroke_amplitude_deg": lc.stroke_amplitude_deg,
+        "stroke_half_range_deg": lc.stroke_half_range_deg,
+        "stroke_mean_deg": lc.stroke_mean_deg,
+        "stroke_stop_deg": float(np.degrees(c["stops"]["angle"])),
+        "within_stops": bool(np.all(lc.stroke_amplitude_deg < np.degrees(c["stops"]["angle"]))),
+        "floquet_multipliers": [[float(z.real), float(z.imag)] for z in lam],
+        "floquet_neutral": fl["neutral"].tolist() if fl is not None else [],
+        "floquet_neutral_residual": fl["neutral_residual"] if fl is not None else None,
+        "lqr": {
+            "spectral_radius": lqr["spectral_radius"] if lqr else None,
+            "spectral_radius_identity_weights": lqr["spectral_radius_identity"] if lqr else None,
+            "K": lqr["K"] if lqr else None,
+            "q": lqr["q"] if lqr else None,
+            "r": lqr["r"] if lqr else None,
+            "status": lqr["status"] if lqr else "not_run",
+            "stabilizability": lqr["stabilizability"] if lqr else None,
+            "closed_loop_eigenvalues": [[float(z.real), float(z.imag)] for z in lqr["eigenvalues"]] if lqr else [],
+            "state": "full (16 states: positions, heading and drive states included)",
+            "weights_on": "states / state_scale, inputs / (1 V, 1 V, 0.05)",
+            "recovery": recovery,
+        },
+        "status": status,
+        "newton_iterations": lc.iterations,
+        "steps": steps,
+        "solve_time_s": solve_s,
+        "status_counts": {"limit_cycle": {Status(lc.status).name.lower(): 1},
+                          "recovery": {r["status"]: sum(1 for q in recovery if q["status"] == r["status"])
+                                       for r in recovery}},
+    }
+    figures = {"wingbeat.png": functools.partial(plot_wingbeat, tr=tr, T=T),
+               "power_flow.png": functools.partial(plot_power_flow, power=pw)}
+    if runs:
+        figures["recovery.png"] = functools.partial(plot_recovery, runs=runs, y_star=lc.y_star)
+    pr = next((r for r in recovery if r["perturbation"] == "pitch"), None)
+    headline = (f"vehicle ({dr['kind']}): {status}  f = {lc.frequency_hz:.3f} Hz  V_peak = {lc.voltage_needed_V:.3f} V  "
+                f"stroke = {lc.stroke_amplitude_deg[0]:.1f} deg  residual = {lc.periodicity_residual:.1e}  "
+                f"P_el = {float(np.sum(pw['electrical'])):.3f} W"
+                + (f"  rho = {lqr['spectral_radius']:.4f}" if lqr else "")
+                + (f"  pitch: {pr['wingbeats_to_1pct']} beats to 1 %" if pr else ""))
+    return Study(kind="vehicle", title="flapjax vehicle: motor-driven hovering robot", summary=summary, config=cfg,
+                 status=status, headline=headline, figures=figures, readme=dict(README_FILES),
+                 files={"jacobians.json": {"dP_dy": fl["A"], "dP_du": fl["B"], "x_star": lc.y_star,
+                                           "u_star": lc.u_star, "period_s": T, "steps": steps}} if fl else {},
+                 exempt=("floquet_multipliers", "lqr", "floquet_neutral"),
+                 data={"limit_cycle": lc, "floquet": fl, "lqr": lqr, "recoveries": runs, "trajectory": tr,
+                       "params": p})
+
+
+# ----------------------------------------------------------------------------- figures
+
+
+def plot_wingbeat(path, *, tr, T):
+    """Wing stroke angles, motor voltages and currents over one wingbeat."""
+    import matplotlib.pyplot as plt
+
+    t = np.linspace(0.0, 1.0, tr["phi"].shape[0])
+    fig, ax = plt.subplots(3, 1, sharex=True, figsize=(6, 6.5))
+    for i, n in enumerate(("left", "right")):
+        ax[0].plot(t, np.degrees(tr["phi"][:, i]), label=n)
+        ax[1].plot(t, tr["voltage"][:, i], label=n)
+        ax[2].plot(t, tr["current"][:, i], label=n)
+    ax[0].set_ylabel("stroke angle [deg]")
+    ax[1].set_ylabel("voltage [V]")
+    ax[2].set_ylabel("current [A]")
+    ax[2].set_xlabel("t / T")
+    ax[0].legend()
+    ax[0].set_title(f"one wingbeat on the hovering limit cycle ({1 / T:.2f} Hz)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_power_flow(path, *, power):
+    """Mean power per motor: electrical in, and where it goes (copper, motor, gear, mechanical), aero out."""
+    import matplotlib.pyplot as plt
+
+    keys = ["electrical", "copper", "motor_loss", "gear_loss", "mechanical"]
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    x = np.arange(len(keys) + 1)
+    for i, n in enumerate(("left", "right")):
+        vals = [float(power[k][i]) for k in keys] + [float(power["aero"]) / 2]
+        ax.bar(x + (i - 0.5) * 0.38, vals, width=0.38, label=n)
+    ax.set_xticks(x, keys + ["aero / 2"], rotation=20)
+    ax.set_ylabel("mean power [W]")
+    ax.set_title("power flow: electrical = copper + motor + gear + mechanical; mechanical -> aero", fontsize=9)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_recovery(path, *, runs, y_star):
+    """Body states per wingbeat during each closed-loop recovery."""
+    import matplotlib.pyplot as plt
+
+    rows = [(0, "x [mm]", 1e3), (1, "y [mm]", 1e3), (2, "z [mm]", 1e3), (3, "roll [deg]", np.degrees(1.0)),
+            (4, "pitch [deg]", np.degrees(1.0)), (5, "yaw [deg]", np.degrees(1.0))]
+    fig, ax = plt.subplots(2, 3, figsize=(11, 5.5), sharex=True)
+    for name, r in runs.items():
+        k = np.arange(r["y"].shape[0])
+        for a, (j, lab, f) in zip(ax.ravel(), rows):
+            a.plot(k, (r["y"][:, j] - y_star[j]) * f, label=name)
+            a.set_title(lab, fontsize=9)
+    for a in ax[1]:
+        a.set_xlabel("wingbeat")
+    ax[0, 0].legend(fontsize=8)
+    fig.suptitle("closed-loop recoveries (state at each wingbeat's start, minus the limit cycle)", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)

@@ -1,0 +1,128 @@
+"""Vehicle (issue 13, phase 2): the hovering limit cycle, its Floquet multipliers, the full-state LQR,
+the config kind and the CLI. Cheap settings (coarse blade elements, few steps) keep the file fast."""
+
+import json
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import flapjax  # noqa: F401  (float64)
+from flapjax import hover
+from flapjax import vehicle as vh
+from flapjax.cli import main
+
+STEPS = 100  # Tsit5 steps per period: enough for the checks here (the shipped configs use 160)
+
+
+@pytest.fixture(scope="module")
+def direct():
+    """A cheap direct-drive vehicle (4 blade elements) and its limit cycle at 18 Hz."""
+    body = hover.HoverParams(n_segments=4)
+    p = vh.VehicleParams(body=body, drive=vh.Drive(spring_N_m_rad=5.83e-3))
+    lc = vh.find_vehicle_limit_cycle(p, jnp.array([6.0, 0.0, 0.5] * 2), 1 / 18.0, steps=STEPS, settle=20,
+                                     voltage_max=8.0, samples=50)
+    return p, lc
+
+
+def test_limit_cycle_periodic_and_weight(direct):
+    """Periodic to 1e-9 (scaled), mean F_z = weight to 1e-6 W, horizontal force and moments ~ 0, status ok."""
+    p, lc = direct
+    assert lc.status == 0, lc
+    assert lc.periodicity_residual <= 1e-9
+    W = lc.weight_N
+    assert abs(lc.mean_force_N[2] - W) <= 1e-6 * W
+    assert np.max(np.abs(lc.mean_force_N[:2])) <= 1e-6 * W
+    assert np.max(np.abs(lc.mean_moment_Nm)) <= 1e-6 * W * 0.075
+    # power balance of the cycle means: electrical = copper + motor + gear + mechanical (per motor)
+    pw = lc.power
+    np.testing.assert_allclose(pw["electrical"], pw["copper"] + pw["motor_loss"] + pw["gear_loss"] + pw["mechanical"],
+                               rtol=1e-9)
+    # periodic: the mechanical work goes to the air
+    np.testing.assert_allclose(np.sum(pw["mechanical"]), pw["aero"], rtol=1e-6)
+    assert 4.0 < lc.u_star[0] < 8.0 and 50.0 < lc.stroke_amplitude_deg[0] < 85.0
+
+
+def test_cannot_hover_status(direct):
+    """A voltage limit below the hover waveform's peak gives CANNOT_HOVER with the voltage needed."""
+    p, lc = direct
+    lc2 = vh.find_vehicle_limit_cycle(p, lc.u_star, lc.period_s, steps=STEPS, settle=20, voltage_max=5.0, samples=20)
+    assert lc2.status == flapjax.status.Status.CANNOT_HOVER
+    assert lc2.voltage_needed_V == pytest.approx(lc.voltage_needed_V, rel=1e-8) and lc2.voltage_needed_V > 5.0
+
+
+def test_floquet_neutral_and_monodromy(direct):
+    """The four neutral multipliers (x, y, z, yaw) are 1 to 1e-8 and their generators are eigenvectors;
+    the monodromy matrix equals central differences of the Poincare map."""
+    p, lc = direct
+    fl = vh.vehicle_floquet(p, lc.y_star, lc.u_star, lc.period_s, STEPS)
+    lam = fl["multipliers"]
+    assert np.max(np.abs(lam[fl["neutral"]] - 1.0)) < 1e-8
+    assert fl["neutral_residual"] < 1e-8
+    sx = np.asarray(vh.state_scale(p, lc.period_s))
+    P = lambda y: np.asarray(vh.vehicle_map(p, y, lc.u_star, lc.period_s, STEPS)[0])  # noqa: E731
+    for j in (3, 4, 6, 11):  # roll, pitch, s_L, roll rate
+        h = 1e-6 * sx[j]
+        e = np.zeros(16)
+        e[j] = h
+        fd = (P(lc.y_star + e) - P(lc.y_star - e)) / (2 * h)
+        np.testing.assert_allclose(fl["A"][:, j] * sx[j] / sx, fd * sx[j] / sx, atol=1e-6)
+
+
+def test_closed_loop_spectral_radius(direct):
+    """Full-state LQR (identity weights on the scaled system): every multiplier < 1, neutral modes
+    included; (A, B) is stabilisable; the linear closed loop from a small pitch decays."""
+    p, lc = direct
+    fl = vh.vehicle_floquet(p, lc.y_star, lc.u_star, lc.period_s, STEPS)
+    sx, su = np.asarray(vh.state_scale(p, lc.period_s)), vh.input_scale(p)
+    L = vh.vehicle_lqr(fl["A"], fl["B"], sx, su, design=False)
+    assert L["status"] == "ok" and L["spectral_radius"] < 1.0
+    assert L["stabilizability"]["stabilizable"]
+    assert np.max(np.abs(np.linalg.eigvals(fl["A"] - fl["B"] @ L["K"]))) < 1.0
+
+
+def test_config_error_one_line(tmp_path, capsys):
+    """A bad combination or value is a one-line error naming the file and key, exit code 2, no output folder."""
+    for text, key in (('[drive]\nkind = "fourbar"\nfree_frequency = false\n', "drive.free_frequency"),
+                      ('[motor]\nvoltage_max = "-3 V"\n', "motor.voltage_max"),
+                      ('[spring]\nstiffness = "2 m"\n', "spring.stiffness")):
+        bad = tmp_path / "bad.toml"
+        bad.write_text(text)
+        capsys.readouterr()
+        assert main(["vehicle", str(bad), "--out", str(tmp_path / "o")]) == 2
+        lines = [s for s in capsys.readouterr().err.strip().splitlines() if s.strip()]
+        assert len(lines) == 1 and key in lines[0] and "bad.toml" in lines[0], lines
+    assert not (tmp_path / "o").exists()
+
+
+def test_config_loads_shipped():
+    """Both shipped configs resolve (fourbar merged over direct), with the drive and the spring as documented."""
+    from flapjax.config import configs_dir, load
+
+    d = load("vehicle")
+    f = load("vehicle", configs_dir() / "vehicle_fourbar.toml")
+    assert d["drive"]["kind"] == "direct" and f["drive"]["kind"] == "fourbar"
+    assert d["spring"]["stiffness"] == pytest.approx(5.83e-3) and f["spring"]["stiffness"] == 0.0
+    p = vh.vehicle_params_from_config(f)
+    assert p.waveform == "levels" and isinstance(p.drive.transmission, vh.FourBar)
+
+
+@pytest.mark.slow
+def test_cli_writes_keys(tmp_path):
+    """`flapjax vehicle` (cheap settings) writes summary.json with the issue's keys."""
+    cfg = tmp_path / "cheap.toml"
+    cfg.write_text("[aero]\nn_segments = 4\n[waveform]\nsteps = 100\nsettle = 20\n"
+                   "[control]\ndesign = false\n[recovery]\nwingbeats = 12\n[output]\nsamples = 50\n")
+    out = tmp_path / "out"
+    assert main(["vehicle", str(cfg), "--out", str(out), "--no-plots", "--allow-failures"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    for k in ("drive", "frequency_hz", "u_star", "x_star", "periodicity_residual", "mean_force_N", "weight_N",
+              "power_electrical_W", "power_mechanical_W", "power_aero_W", "current_peak_A", "stroke_amplitude_deg",
+              "floquet_multipliers", "lqr", "status"):
+        assert k in s, k
+    for k in ("spectral_radius", "K", "recovery"):
+        assert k in s["lqr"], k
+    assert {r_["perturbation"] for r_ in s["lqr"]["recovery"]} == {"pitch", "roll", "altitude"}
+    for r_ in s["lqr"]["recovery"]:
+        assert {"wingbeats_to_1pct", "max_period_change", "status"} <= set(r_)
+
