@@ -53,7 +53,7 @@ _TABLES = {
         "stiffness": Field(float, 0.05, unit="N*m/rad", nonnegative=True, doc="contact stiffness (0: none)"),
         "width": Field(float, 1.0, unit="deg", si="rad", positive=True, doc="smoothing width of the contact"),
     },
-    "linkage": {
+    "fourbar": {
         "L1": Field(float, 5.0, unit="mm", si="m", positive=True, doc="crank (four-bar)"),
         "L2": Field(float, 29.479, unit="mm", si="m", positive=True, doc="coupler"),
         "L3": Field(float, 6.8775, unit="mm", si="m", positive=True, doc="rocker"),
@@ -76,7 +76,7 @@ _TABLES = {
         "max_iterations": Field(int, 40, positive=True, doc="Newton iterations"),
         "tolerance": Field(float, 1e-11, positive=True, doc="Newton rtol = atol on the scaled residual"),
     },
-    "control": {
+    "lqr": {
         "design": Field(bool, True, doc="optimise the LQR weights (else identity weights)"),
         "starts": Field(int, 4, positive=True, doc="weight-design Adam starts"),
         "steps": Field(int, 100, positive=True, doc="Adam steps per start"),
@@ -145,7 +145,7 @@ def vehicle_params_from_config(cfg):
 
     c = getattr(cfg, "values", cfg)
     body = params_from_config(Config("hover", c, "<vehicle>"))
-    m, g, sp, st, lk, wf = c["motor"], c["gear"], c["spring"], c["stops"], c["linkage"], c["waveform"]
+    m, g, sp, st, lk, wf = c["motor"], c["gear"], c["spring"], c["stops"], c["fourbar"], c["waveform"]
     fourbar = c["drive"]["kind"] == "fourbar"
     tr = FourBar(make_linkage(lk["L1"], lk["L2"], lk["L3"], lk["L4"], lk["gear_ratio"])) if fourbar else Direct()
     drive = Drive(motor=Motor(m["resistance"], m["torque_constant"], m["inertia"], m["damping"]),

@@ -56,7 +56,7 @@ from ._wingbeat import wingbeat
 
 __all__ = ["CONTROL_NAMES", "LEVEL_CONTROL_NAMES", "NEUTRAL_STATES", "FREE_DEFAULT", "controls_to_u",
            "u_to_controls", "state_scale", "neutral_directions", "VehicleLimitCycle", "find_vehicle_limit_cycle",
-           "vehicle_jacobians", "vehicle_floquet", "crank_shift", "peak_voltage"]
+           "vehicle_jacobians", "vehicle_floquet", "crank_shift", "peak_voltage", "hover_solution", "hover_power"]
 
 CONTROL_NAMES = ("T", "A", "bias", "sigma", "dA", "dbias", "dsigma")
 """The seven control coordinates of the cosine waveform: period [s], mean amplitude, bias [V], split-cycle,
@@ -162,8 +162,10 @@ class _LineSearchNewton(optx.AbstractGaussNewton):
 
 def _newton(prob: _Shooting, z0, k_fixed, rtol, atol, max_steps):
     fn = lambda z, a: prob.residual(z, a)[0]  # noqa: E731
+    frozen = jax.tree.map(jax.lax.stop_gradient, prob)  # the parameters too: no tangent enters the first phase
+    fn_ls = lambda z, a: frozen.residual(z, a)[0]  # noqa: E731
     # globalised phase: line-search Newton, no derivative through its iterations (stop_gradient) ...
-    ls = optx.least_squares(fn, _LineSearchNewton(rtol=rtol, atol=atol), jax.lax.stop_gradient(z0),
+    ls = optx.least_squares(fn_ls, _LineSearchNewton(rtol=rtol, atol=atol), jax.lax.stop_gradient(z0),
                             args=jax.lax.stop_gradient(k_fixed), max_steps=4 * max_steps, throw=False)
     z1 = jnp.where(jnp.all(jnp.isfinite(ls.value)), ls.value, z0)
     # ... then plain Newton from there (converged: one step), whose implicit-function-theorem adjoint
@@ -379,3 +381,46 @@ def vehicle_floquet(p: VehicleParams, y_star, u_star, T, steps: int) -> dict:
     V = neutral_directions(y_star)
     return dict(multipliers=lam, neutral=neutral, neutral_residual=float(np.max(np.abs(V @ A.T - V))), A=A,
                 B=np.asarray(B))
+
+
+
+def hover_solution(p: VehicleParams, y_star, u_star, T, *, free=None, steps: int = 200, rtol: float = 1e-11,
+                   atol: float = 1e-11, max_steps: int = 40):
+    """The limit cycle near (y*, u*, T) re-solved for the parameters ``p``, as a pure function of ``p``.
+
+    Differentiable by the implicit function theorem (forward or reverse mode through the final
+    Newton step's ``ImplicitAdjoint``; the globalising first phase carries no derivative), so
+    anything computed from the returned cycle (its power, its monodromy matrix ``dP/dy``) can be
+    differentiated with respect to K_s, N_g, the wing or any other parameter.
+
+    Arguments: as :func:`find_vehicle_limit_cycle` (``y_star``, ``u_star``, ``T`` from a solved one).
+
+    Returns:
+        (y(0) [16], u [6], T, status int32: OK, or NOT_CONVERGED / the integrator's).
+    """
+    free = _free_set(p, free)
+    prob = _Shooting(p, int(steps), free)
+    k0 = u_to_controls(p, u_star, T)
+    z, ok, _, _, st = _newton(prob, prob.pack(jnp.asarray(y_star, jnp.float64), k0), k0, float(rtol), float(atol),
+                              int(max_steps))
+    y, k = prob.unpack(z, k0)
+    u, T1 = controls_to_u(p, k)
+    return y, u, T1, jnp.where(ok, st, jnp.int32(Status.NOT_CONVERGED)).astype(jnp.int32)
+
+
+def hover_power(p: VehicleParams, y_star, u_star, T, *, free=None, steps: int = 200, rtol: float = 1e-11,
+                atol: float = 1e-11, max_steps: int = 40):
+    """Total mean electrical power of both motors at the limit cycle near (y*, u*, T) [W], and its status.
+
+    A pure function of the parameters ``p`` (:func:`hover_solution`):
+    ``jax.jacfwd(lambda p_: hover_power(p_, ...)[0])`` gives d(power)/d(K_s, N_g, wing span, ...)
+    without unrolling the Newton iterations (``experiments/vehicle_gradients.py`` checks it against
+    central differences).
+
+    Returns:
+        (power [W], status int32).
+    """
+    y, u, T1, st = hover_solution(p, y_star, u_star, T, free=free, steps=steps, rtol=rtol, atol=atol,
+                                  max_steps=max_steps)
+    _, I, st1 = wingbeat(p, y, u, T1, steps=int(steps))
+    return jnp.sum(I["electrical"]) / T1, jnp.maximum(st, st1).astype(jnp.int32)

@@ -84,7 +84,7 @@ def run(config=None) -> Study:
     sx, su = np.asarray(state_scale(p, T)), input_scale(p)
     lqr, recovery, runs = None, [], {}
     if found:
-        cc = c["control"]
+        cc = c["lqr"]
         lqr = vehicle_lqr(fl["A"], fl["B"], sx, su, design=cc["design"], starts=cc["starts"], steps=cc["steps"],
                           rounds=cc["rounds"], lr=cc["learning_rate"], bound=cc["log_weight_bound"], seed=cc["seed"])
     bar.update(1)

@@ -25,10 +25,11 @@ def _schema_defaults(schema):
 
 
 def _shipped(kind):
+    """The shipped files of a kind as its loader merges them (with the kind's own merge rule, if any)."""
     raw = {}
     for stem in kind.defaults:
         raw = C.deep_merge(raw, C.load_toml(C.default_config_path(stem)))
-    return raw
+    return kind.prepare(raw, {}, None) if kind.prepare is not None else raw
 
 
 def _same(a, b, path=""):

@@ -112,7 +112,7 @@ def test_cli_writes_keys(tmp_path):
     """`flapjax vehicle` (cheap settings) writes summary.json with the issue's keys."""
     cfg = tmp_path / "cheap.toml"
     cfg.write_text("[aero]\nn_segments = 4\n[waveform]\nsteps = 100\nsettle = 20\n"
-                   "[control]\ndesign = false\n[recovery]\nwingbeats = 12\n[output]\nsamples = 50\n")
+                   "[lqr]\ndesign = false\n[recovery]\nwingbeats = 12\n[output]\nsamples = 50\n")
     out = tmp_path / "out"
     assert main(["vehicle", str(cfg), "--out", str(out), "--no-plots", "--allow-failures"]) == 0
     s = json.loads((out / "summary.json").read_text())
@@ -125,4 +125,5 @@ def test_cli_writes_keys(tmp_path):
     assert {r_["perturbation"] for r_ in s["lqr"]["recovery"]} == {"pitch", "roll", "altitude"}
     for r_ in s["lqr"]["recovery"]:
         assert {"wingbeats_to_1pct", "max_period_change", "status"} <= set(r_)
+
 
