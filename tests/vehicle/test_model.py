@@ -230,13 +230,14 @@ def test_gradient_of_electrical_power_matches_central_differences():
     def power(theta):
         return jnp.sum(vh.wingbeat(params(theta), Y_FREE, U_FREE, T_FREE, steps=100)[1]["electrical"]) / T_FREE
 
-    one, h = jnp.ones(3), 1e-4
-    g = jax.jit(jax.jacfwd(power))(one)
-    pm = jax.jit(jax.vmap(power))(jnp.concatenate([one + h * jnp.eye(3), one - h * jnp.eye(3)]))
-    fd = (pm[:3] - pm[3:]) / (2 * h)
+    one, h, E = jnp.ones(3), 1e-4, jnp.eye(3)
+    jvp = jax.jit(lambda t, v: jax.jvp(power, (t,), (v,)))  # one program: the values and the tangents
+    g = jnp.stack([jvp(one, E[i])[1] for i in range(3)])
+    fd = jnp.stack([(jvp(one + h * E[i], E[i])[0] - jvp(one - h * E[i], E[i])[0]) / (2 * h) for i in range(3)])
+    P0 = float(jvp(one, E[0])[0])
     print("gradient vs central differences:", np.asarray(g) / np.asarray(fd) - 1)
     np.testing.assert_allclose(g, fd, rtol=1e-5)
-    assert np.all(np.abs(np.asarray(g)) > 1e-3 * float(jnp.mean(pm)))  # each parameter matters
+    assert np.all(np.abs(np.asarray(g)) > 1e-3 * P0)  # each parameter matters
 
 
 def test_vehicle_map_does_not_retrace():

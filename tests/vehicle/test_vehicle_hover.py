@@ -25,8 +25,10 @@ def direct():
     return p, lc
 
 
-def test_limit_cycle_periodic_and_weight(direct):
-    """Periodic to 1e-9 (scaled), mean F_z = weight to 1e-6 W, horizontal force and moments ~ 0, status ok."""
+def test_limit_cycle_periodic_and_weight(direct, tmp_path):
+    """Periodic to 1e-9 (scaled), mean F_z = weight to 1e-6 W, horizontal force and moments ~ 0, status ok;
+    then `flapjax vehicle` with the same cheap settings (the same programs, in this process) writes
+    summary.json with the issue's keys."""
     p, lc = direct
     assert lc.status == 0, lc
     assert lc.periodicity_residual <= 1e-9
@@ -42,11 +44,27 @@ def test_limit_cycle_periodic_and_weight(direct):
     np.testing.assert_allclose(np.sum(pw["mechanical"]), pw["aero"], rtol=1e-6)
     assert 4.0 < lc.u_star[0] < 8.0 and 50.0 < lc.stroke_amplitude_deg[0] < 85.0
 
+    cfg = tmp_path / "cheap.toml"
+    cfg.write_text("[aero]\nn_segments = 4\n[waveform]\nsteps = 100\nsettle = 20\n"
+                   "[lqr]\ndesign = false\n[recovery]\nwingbeats = 12\n[output]\nsamples = 50\n")
+    out = tmp_path / "out"
+    assert main(["vehicle", str(cfg), "--out", str(out), "--no-plots", "--allow-failures"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    for k in ("drive", "frequency_hz", "u_star", "x_star", "periodicity_residual", "mean_force_N", "weight_N",
+              "power_electrical_W", "power_mechanical_W", "power_aero_W", "current_peak_A", "stroke_amplitude_deg",
+              "floquet_multipliers", "lqr", "status"):
+        assert k in s, k
+    for k in ("spectral_radius", "K", "recovery"):
+        assert k in s["lqr"], k
+    assert {r_["perturbation"] for r_ in s["lqr"]["recovery"]} == {"pitch", "roll", "altitude"}
+    for r_ in s["lqr"]["recovery"]:
+        assert {"wingbeats_to_1pct", "max_period_change", "status"} <= set(r_)
+
 
 def test_cannot_hover_status(direct):
     """A voltage limit below the hover waveform's peak gives CANNOT_HOVER with the voltage needed."""
     p, lc = direct
-    lc2 = vh.find_vehicle_limit_cycle(p, lc.u_star, lc.period_s, steps=STEPS, settle=20, voltage_max=5.0, samples=20)
+    lc2 = vh.find_vehicle_limit_cycle(p, lc.u_star, lc.period_s, steps=STEPS, settle=20, voltage_max=5.0, samples=50)
     assert lc2.status == flapjax.status.Status.CANNOT_HOVER
     assert lc2.voltage_needed_V == pytest.approx(lc.voltage_needed_V, rel=1e-8) and lc2.voltage_needed_V > 5.0
 
@@ -105,25 +123,3 @@ def test_config_loads_shipped():
     assert d["spring"]["stiffness"] == pytest.approx(5.83e-3) and f["spring"]["stiffness"] == 0.0
     p = vh.vehicle_params_from_config(f)
     assert p.waveform == "levels" and isinstance(p.drive.transmission, vh.FourBar)
-
-
-@pytest.mark.slow
-def test_cli_writes_keys(tmp_path):
-    """`flapjax vehicle` (cheap settings) writes summary.json with the issue's keys."""
-    cfg = tmp_path / "cheap.toml"
-    cfg.write_text("[aero]\nn_segments = 4\n[waveform]\nsteps = 100\nsettle = 20\n"
-                   "[lqr]\ndesign = false\n[recovery]\nwingbeats = 12\n[output]\nsamples = 50\n")
-    out = tmp_path / "out"
-    assert main(["vehicle", str(cfg), "--out", str(out), "--no-plots", "--allow-failures"]) == 0
-    s = json.loads((out / "summary.json").read_text())
-    for k in ("drive", "frequency_hz", "u_star", "x_star", "periodicity_residual", "mean_force_N", "weight_N",
-              "power_electrical_W", "power_mechanical_W", "power_aero_W", "current_peak_A", "stroke_amplitude_deg",
-              "floquet_multipliers", "lqr", "status"):
-        assert k in s, k
-    for k in ("spectral_radius", "K", "recovery"):
-        assert k in s["lqr"], k
-    assert {r_["perturbation"] for r_ in s["lqr"]["recovery"]} == {"pitch", "roll", "altitude"}
-    for r_ in s["lqr"]["recovery"]:
-        assert {"wingbeats_to_1pct", "max_period_change", "status"} <= set(r_)
-
-
