@@ -7,9 +7,18 @@ Every default is written in its key's config unit (``unit``); values are SI insi
 
 from __future__ import annotations
 
+import dataclasses
+
 from ..config import Config, ConfigError, Field, Kind, deep_merge, load
+from ..control._config import _TABLES as _CONTROL
+from ..linkage._config import SCHEMA as _LINKAGE
 
 __all__ = ["VEHICLE_SCHEMA", "KIND", "load_config", "vehicle_params_from_config"]
+
+
+def _reuse(table: dict, **defaults) -> dict:
+    """The fields ``defaults`` names from another kind's ``table``, with these defaults (same unit, checks, doc)."""
+    return {k: dataclasses.replace(table[k], default=v) for k, v in defaults.items()}
 
 
 def _hover_tables():
@@ -53,13 +62,7 @@ _TABLES = {
         "stiffness": Field(float, 0.05, unit="N*m/rad", nonnegative=True, doc="contact stiffness (0: none)"),
         "width": Field(float, 1.0, unit="deg", si="rad", positive=True, doc="smoothing width of the contact"),
     },
-    "fourbar": {
-        "L1": Field(float, 5.0, unit="mm", si="m", positive=True, doc="crank (four-bar)"),
-        "L2": Field(float, 29.479, unit="mm", si="m", positive=True, doc="coupler"),
-        "L3": Field(float, 6.8775, unit="mm", si="m", positive=True, doc="rocker"),
-        "L4": Field(float, 30.0, unit="mm", si="m", positive=True, doc="ground link"),
-        "gear_ratio": Field(float, 1.5, positive=True, doc="wing angle per rocker angle"),
-    },
+    "fourbar": _reuse(_LINKAGE["linkage"], L1=5.0, L2=29.479, L3=6.8775, L4=30.0, gear_ratio=1.5),  # optimised, mm
     "waveform": {
         "amplitude": Field(float, 6.0, unit="V", doc="cosine: voltage amplitude A (initial, or held with free frequency)"),
         "bias": Field(float, 0.0, unit="V", doc="cosine: voltage bias (initial guess)"),
@@ -78,12 +81,8 @@ _TABLES = {
     },
     "lqr": {
         "design": Field(bool, True, doc="optimise the LQR weights (else identity weights)"),
-        "starts": Field(int, 4, positive=True, doc="weight-design Adam starts"),
-        "steps": Field(int, 100, positive=True, doc="Adam steps per start"),
-        "rounds": Field(int, 5, positive=True, doc="sharpness-annealing rounds"),
-        "learning_rate": Field(float, 0.1, positive=True, doc="Adam learning rate on log weights"),
+        **_reuse(_CONTROL["optimiser"], starts=4, steps=100, rounds=5, learning_rate=0.1, seed=0),
         "log_weight_bound": Field(float, 3.0, positive=True, doc="box |log q|, |log r| <= this"),
-        "seed": Field(int, 0, nonnegative=True, doc="random seed of the starts"),
     },
     "recovery": {
         "wingbeats": Field(int, 40, positive=True, doc="closed-loop wingbeats per perturbation"),

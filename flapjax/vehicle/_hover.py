@@ -230,6 +230,8 @@ class VehicleLimitCycle:
         voltage_needed_V: the peak voltage the hover waveform needs (max over motors).
         status: a :class:`Status` code (``CANNOT_HOVER`` when voltage_needed_V > voltage_max).
         iterations: Newton steps. steps: Tsit5 steps per period.
+        trajectory: the dense pass over one period at ``samples`` times (:func:`flapjax.vehicle.trajectory`,
+            numpy arrays; the peaks above come from it).
     """
 
     y_star: np.ndarray
@@ -253,6 +255,7 @@ class VehicleLimitCycle:
     status: int
     iterations: int
     steps: int
+    trajectory: dict
 
     @property
     def frequency_hz(self) -> float:
@@ -361,7 +364,7 @@ def find_vehicle_limit_cycle(p: VehicleParams, u0, T0, *, free=None, steps: int 
         current_peak_A=np.max(np.abs(np.asarray(tr["current"])), axis=0), voltage_peak_V=vpk,
         stroke_amplitude_deg=np.max(np.abs(phi), axis=0), stroke_half_range_deg=0.5 * (phi.max(0) - phi.min(0)),
         stroke_mean_deg=0.5 * (phi.max(0) + phi.min(0)), voltage_needed_V=need, voltage_max_V=float(voltage_max),
-        status=int(status), iterations=int(nit), steps=int(steps))
+        status=int(status), iterations=int(nit), steps=int(steps), trajectory={k: np.asarray(v) for k, v in tr.items()})
 
 
 def vehicle_floquet(p: VehicleParams, y_star, u_star, T, steps: int) -> dict:

@@ -44,7 +44,6 @@ def run(config=None) -> Study:
         ``x_star``, ``periodicity_residual``, ``mean_force_N``, ``weight_N``, the powers,
         ``current_peak_A``, ``stroke_amplitude_deg``, ``floquet_multipliers``, ``lqr``, ``status``).
     """
-    import jax.numpy as jnp
 
     from ..config import resolve
     from ..progress import progress
@@ -53,7 +52,6 @@ def run(config=None) -> Study:
     from ._control import (RECOVERY_PERTURBATIONS, input_scale, vehicle_closed_loop, vehicle_lqr,
                            vehicle_recovery_metrics)
     from ._hover import FREE_DEFAULT, find_vehicle_limit_cycle, state_scale, vehicle_floquet
-    from ._wingbeat import trajectory
 
     cfg = resolve("vehicle", config)
     c = cfg.values
@@ -108,9 +106,7 @@ def run(config=None) -> Study:
                                  status=Status(sims[i]["status"]).name.lower()))
             runs[name] = sims[i]
     bar.update(1)
-    ts = np.linspace(0.0, T, int(c["output"]["samples"]))
-    tr, _ = trajectory(p, jnp.asarray(lc.y_star), jnp.asarray(lc.u_star), jnp.asarray(T), jnp.asarray(ts), steps)
-    tr = {k: np.asarray(v) for k, v in tr.items()}
+    tr = lc.trajectory  # the limit cycle's dense pass (output.samples points), not computed twice
     bar.update(1)
     bar.close()
 
