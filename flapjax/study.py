@@ -9,12 +9,13 @@ and a ``README.txt`` that says what each file is.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from pathlib import Path
 from typing import Any, Callable
 
 from .io import mark_nonfinite, provenance, write_csv, write_json, write_readme
 
-__all__ = ["Study"]
+__all__ = ["Study", "render_ahead"]
 
 
 @dataclasses.dataclass
@@ -82,3 +83,37 @@ class Study:
         mark_nonfinite(summary, exempt=self.exempt)
         write_json(out / "summary.json", summary)
         return out
+
+
+def render_ahead(figures: dict, busy: Callable[[], bool]) -> dict:
+    """Draw figures into memory now, while ``busy()`` holds (e.g. while a batch runs in another thread).
+
+    A study's figures are drawn by :meth:`Study.save`; one that must wait for a computation anyway can
+    draw the figures that are ready meanwhile. Each figure drawn here is replaced by a writer of its
+    bytes (the file is identical); the rest are left to :meth:`Study.save`.
+
+    Arguments:
+        figures: ``{file.png: draw(path)}``.
+        busy: drawing stops at the first figure for which it returns false.
+
+    Returns:
+        the same keys, drawn ones replaced.
+    """
+    import tempfile
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    out = dict(figures)
+    with tempfile.TemporaryDirectory(prefix="flapjax-fig-") as tmp:
+        for name, draw in figures.items():
+            if not busy():
+                break
+            path = Path(tmp) / name
+            draw(path)
+            out[name] = functools.partial(_write_bytes, data=path.read_bytes())
+    return out
+
+
+def _write_bytes(path, *, data: bytes) -> None:
+    Path(path).write_bytes(data)

@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import collections
+import concurrent.futures
 import json
 import time
 from pathlib import Path
@@ -193,7 +194,7 @@ def run(config=None):
     from ..hover import NEUTRAL_STATES, neutral_directions, params_from_config, poincare_jacobians, state_scale
     from ..progress import info, progress
     from ..status import Status, count_status
-    from ..study import Study
+    from ..study import Study, render_ahead
     from . import _closed_loop as CL
     from . import _weights as W
     from ._lqr import dlqr
@@ -231,58 +232,70 @@ def run(config=None):
     problem = W.weight_problem(At, Bt, bound=bound, sharpness=(oc["sharpness_start"], oc["sharpness_end"]))
     opts = W.weight_options(problem, starts=oc["starts"], steps=oc["steps"], rounds=oc["rounds"],
                             lr=oc["learning_rate"], init_scale=oc["init_scale"], seed=oc["seed"])
-    wd = W.design_weights(problem, opts)
-    res = wd.result
-    bar.update(1)
-    nm = W.weight_baseline(problem, max_evaluations=oc["baseline_max_evaluations"])
-    bar.update(1)
-    dare_err = {"identity_weights": _dare_check(At, Bt, np.ones(n), np.ones(m)),
-                "optimised_weights": _dare_check(At, Bt, wd.q, wd.r)}
-    K = W.unscale_gain(wd.K, sx, su)
-    Acl = Ar - Br @ K
-    eig1 = np.linalg.eigvals(Acl)
-
-    lo, hi = rc["segment_min"], rc["segment_max"]
-    # every recovery run (and the small linear check) in one batched closed-loop program
-    names = list(CL.PERTURBATIONS)
-    X0 = np.repeat(np.asarray(x_star, dtype=float)[None], len(names) + 1, axis=0)
-    for i, name in enumerate(names):
-        X0[i, CL.PERTURBATIONS[name][0]] += rc[name]
-    X0[-1, 4] += rc["linear_check_pitch"]
-    runs = CL.hover_closed_loop(p, x_star, u_star, K, P, X0, max(int(rc["wingbeats"]), 5), lo, hi, steps=steps, k=k)
-    recovery, errors, sims = [], {}, {}
-    for i, name in enumerate(names):
-        idx = CL.PERTURBATIONS[name][0]
-        sim = runs[i]
-        met = CL.recovery_metrics(sim, x_star, u_star, P, scale_r)
-        recovery.append(dict(perturbation=name, size=rc[name], state_index=idx,
-                             wingbeats_to_1pct=met["wingbeats_to_1pct"],
-                             max_period_change=met["max_period_change"], saturated=met["saturated"],
-                             saturated_beats=met["saturated_beats"], status=Status(sim["status"]).name.lower()))
-        errors[name] = met["errors"]
-        sims[name] = sim
-    sim_s = {key: v[:6] if key == "x" else v[:5] for key, v in runs[-1].items() if key != "status"}
-    sim_s["status"] = runs[-1]["status"]
-    lin = CL.linear_prediction_error(Acl, sim_s, x_star, P, scale_r, beats=5)
-    lin.update(size=rc["linear_check_pitch"], saturated=bool(np.any(sim_s["saturated"])))
-    bar.update(1)
-
-    basin_rows, basin_s = [], None
-    if bc["samples"] > 0:
-        t0 = time.perf_counter()
-        D = CL.random_directions(bc["samples"], free, scale_r, seed=bc["seed"])
-        basin_rows = CL.basin(p, x_star, u_star, K, P, scale_r, D, bc["sizes"], bc["wingbeats"], lo, hi,
-                              steps=steps, k=k, fraction=bc["tolerance"])
-        basin_s = time.perf_counter() - t0
-    bar.update(1)
-
+    # the Nelder-Mead baseline and the basin need nothing from the stages that follow them: they run in
+    # threads beside them (XLA releases the GIL; two programs, or a program and Python, share the cores)
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=2, thread_name_prefix="flapjax-control")
     try:
-        sp = sims["pitch"]
-        loads = _loads_over_beats(p, dict(x=sp["x"][:16], u=sp["u"][:15]), steps * k)  # first 15 beats
-    except Exception as e:  # a figure must not fail the run
-        info(f"control: loads plot skipped ({e})")
-        loads = None
-    bar.update(1)
+        nm_job = pool.submit(W.weight_baseline, problem, max_evaluations=oc["baseline_max_evaluations"])
+        wd = W.design_weights(problem, opts)
+        res = wd.result
+        bar.update(1)
+        dare_err = {"identity_weights": _dare_check(At, Bt, np.ones(n), np.ones(m)),
+                    "optimised_weights": _dare_check(At, Bt, wd.q, wd.r)}
+        K = W.unscale_gain(wd.K, sx, su)
+        Acl = Ar - Br @ K
+        eig1 = np.linalg.eigvals(Acl)
+
+        lo, hi = rc["segment_min"], rc["segment_max"]
+
+        def basin_job():
+            t0 = time.perf_counter()
+            D = CL.random_directions(bc["samples"], free, scale_r, seed=bc["seed"])
+            rows = CL.basin(p, x_star, u_star, K, P, scale_r, D, bc["sizes"], bc["wingbeats"], lo, hi,
+                            steps=steps, k=k, fraction=bc["tolerance"])
+            return rows, time.perf_counter() - t0
+
+        basin_future = pool.submit(basin_job) if bc["samples"] > 0 else None
+        # every recovery run (and the small linear check) in one batched closed-loop program
+        names = list(CL.PERTURBATIONS)
+        X0 = np.repeat(np.asarray(x_star, dtype=float)[None], len(names) + 1, axis=0)
+        for i, name in enumerate(names):
+            X0[i, CL.PERTURBATIONS[name][0]] += rc[name]
+        X0[-1, 4] += rc["linear_check_pitch"]
+        runs = CL.hover_closed_loop(p, x_star, u_star, K, P, X0, max(int(rc["wingbeats"]), 5), lo, hi, steps=steps, k=k)
+        recovery, errors, sims = [], {}, {}
+        for i, name in enumerate(names):
+            idx = CL.PERTURBATIONS[name][0]
+            sim = runs[i]
+            met = CL.recovery_metrics(sim, x_star, u_star, P, scale_r)
+            recovery.append(dict(perturbation=name, size=rc[name], state_index=idx,
+                                 wingbeats_to_1pct=met["wingbeats_to_1pct"],
+                                 max_period_change=met["max_period_change"], saturated=met["saturated"],
+                                 saturated_beats=met["saturated_beats"], status=Status(sim["status"]).name.lower()))
+            errors[name] = met["errors"]
+            sims[name] = sim
+        sim_s = {key: v[:6] if key == "x" else v[:5] for key, v in runs[-1].items() if key != "status"}
+        sim_s["status"] = runs[-1]["status"]
+        lin = CL.linear_prediction_error(Acl, sim_s, x_star, P, scale_r, beats=5)
+        lin.update(size=rc["linear_check_pitch"], saturated=bool(np.any(sim_s["saturated"])))
+        bar.update(1)
+
+        try:
+            sp = sims["pitch"]
+            loads = _loads_over_beats(p, dict(x=sp["x"][:16], u=sp["u"][:15]), steps * k)  # first 15 beats
+        except Exception as e:  # a figure must not fail the run
+            info(f"control: loads plot skipped ({e})")
+            loads = None
+        bar.update(1)
+        # the figures that do not show the basin are drawn while it runs (Study.save writes them)
+        drawn = render_ahead(_figures(sims["pitch"], np.asarray(u_star), loads, eig0, eig1, [], errors),
+                             busy=lambda: basin_future is not None and not basin_future.done())
+        nm = nm_job.result()
+        bar.update(1)
+        basin_rows, basin_s = basin_future.result() if basin_future is not None else ([], None)
+        bar.update(1)
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
     bar.close()
 
     code = Status.__members__.get(wd.status.upper(), Status.NOT_CONVERGED)  # the design's status string
@@ -354,7 +367,7 @@ def run(config=None):
     return Study(kind="control", title="flapjax control: per-wingbeat LQR of the hover model (Vejdani et al. 2022)",
                  summary=summary, config=cfg_obj, status=status, headline=headline,
                  files={"gain.json": {"K": K, "P": P, "x_star": x_star, "u_star": u_star, "A_r": Ar, "B_r": Br}},
-                 figures=_figures(sims["pitch"], np.asarray(u_star), loads, eig0, eig1, basin_rows, errors),
+                 figures={**_figures(sims["pitch"], np.asarray(u_star), loads, eig0, eig1, basin_rows, errors), **drawn},
                  readme=README_FILES,
                  data={"design": wd, "baseline": nm, "A_r": Ar, "B_r": Br, "A_scaled": At, "B_scaled": Bt,
                        "P": P, "K": K, "simulations": sims, "x_star": x_star, "u_star": u_star},
