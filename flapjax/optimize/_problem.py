@@ -112,8 +112,18 @@ class AbstractProblem(eqx.Module):
         return jnp.where(self._logs(), log, lin)
 
     def evaluate_u(self, u) -> Evaluation:
-        """``evaluate`` at box coordinates ``u`` (mapped to ``x`` by :meth:`to_x`)."""
-        return self.evaluate(self.to_x(u))
+        """``evaluate`` at box coordinates ``u`` (mapped to ``x`` by :meth:`to_x`).
+
+        A nested jit: the solvers call it many times in one program (merit, line search, best iterate,
+        polish), and JAX traces a jitted function once per input structure and reuses its jaxpr (and
+        its derivatives) for every other call; XLA inlines it, so the compiled code is the same.
+        """
+        return _evaluate_u(self, u)
+
+
+@eqx.filter_jit
+def _evaluate_u(problem: AbstractProblem, u) -> Evaluation:
+    return problem.evaluate(problem.to_x(u))
 
 
 def stack_problems(problems):
