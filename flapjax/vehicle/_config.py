@@ -24,7 +24,13 @@ def _reuse(table: dict, **defaults) -> dict:
 def _hover_tables():
     from ..hover import SCHEMA
 
-    return {t: SCHEMA[t] for t in ("body", "wing", "aero")}
+    out = {t: dict(SCHEMA[t]) for t in ("body", "wing", "aero")}
+    out["aero"]["model"] = Field(str, "blade", choices=("blade", "lumped"),
+                                 doc="blade: Vejdani's blade elements; lumped: Zhang & Deng's quadratic damping "
+                                     "and lift (eqs. (3), (5)) of the equivalent rectangular wing")
+    out["aero"]["angle_of_attack"] = Field(float, 45.0, unit="deg",
+                                           doc="lumped: the constant angle of attack (Zhang & Deng: 45 deg)")
+    return out
 
 
 _TABLES = {
@@ -136,7 +142,7 @@ def load_config(path=None) -> Config:
 
 def vehicle_params_from_config(cfg):
     """:class:`flapjax.vehicle.VehicleParams` of a resolved vehicle config (a Config or its values)."""
-    from ..actuator import Gear, Motor
+    from ..actuator import Aero, Gear, Motor
     from ..hover import params_from_config
     from ..linkage import make_linkage
     from ._drive import Direct, Drive, FourBar
@@ -152,5 +158,17 @@ def vehicle_params_from_config(cfg):
                   spring_N_m_rad=sp["stiffness"], spring_rest_rad=sp["rest_angle"], friction_N_m=m["friction"],
                   friction_speed_rad_s=m["friction_speed"], inductance_H=m["inductance"],
                   stop_angle_rad=st["angle"], stop_stiffness_N_m_rad=st["stiffness"], stop_width_rad=st["width"])
+    lumped = c["aero"]["model"] == "lumped"
     return VehicleParams(body=body, drive=drive, pitch_width_rad_s=wf["pitch_width"], level_width=wf["level_width"],
-                         waveform="levels" if fourbar else "cosine")
+                         waveform="levels" if fourbar else "cosine", aero=c["aero"]["model"],
+                         lumped_wing=lumped_wing(c["wing"]) if lumped else None,
+                         lumped_air=Aero(c["aero"]["air_density"], c["aero"]["angle_of_attack"]))
+
+
+def lumped_wing(wing: dict):
+    """The Table-I-form wing of the hover body's rectangular rod wing (a resolved ``[wing]`` table, SI):
+    r̂2 = 1/sqrt(3), r̂3 = (1/4)^(1/3) of a rectangle, areal density m / (S c), so J_w = m S^2 / 3 as the rod's."""
+    from ..actuator import Wing
+
+    S, c, m = wing["length"], wing["chord"], wing["mass"]
+    return Wing(S, c, 3.0 ** -0.5, 0.25 ** (1.0 / 3.0), m / (S * c), mass_kg=m)

@@ -252,3 +252,20 @@ def test_vehicle_map_does_not_retrace():
     y2, st2 = vh.vehicle_map(p, [float(x) * 1.01 for x in Y_FREE], [float(x) for x in U_FREE], 1.0 / 18.5, STEPS)
     assert eqx.debug.get_num_traces(_cycle_counted) == n
     assert int(st) == int(st2) == 0 and float(jnp.max(jnp.abs(y2 - y))) > 1e-6
+
+
+def test_lumped_aero_from_config(tmp_path):
+    """``[aero] model = "lumped"``: the equivalent rectangular wing of the rod wing, its inertia m S^2 / 3 and
+    Zhang & Deng's quadratic damping B_s2 = rho C_D c S^4 / 8 (eq. (3) with the rectangle's r3^3 = 1/4)."""
+    from flapjax.actuator import damping_coefficient, drag_coefficient
+
+    f = tmp_path / "lumped.toml"
+    f.write_text('[aero]\nmodel = "lumped"\nangle_of_attack = "40 deg"\n[wing]\nlength = "70 mm"\nchord = "25 mm"\n')
+    cfg = vh.load_config(f)
+    p = vh.vehicle_params_from_config(cfg)
+    assert p.aero == "lumped" and vh.vehicle_params_from_config(vh.load_config()).aero == "blade"
+    S, c, m, rho = 0.070, 0.025, cfg.values["wing"]["mass"], cfg.values["aero"]["air_density"]
+    w = p.lumped_wing
+    assert float(w.inertia_kg_m2) == pytest.approx(m * S**2 / 3, rel=1e-14)
+    assert float(damping_coefficient(w, p.lumped_air)) == pytest.approx(
+        rho * float(drag_coefficient(40.0)) * c * S**4 / 8, rel=1e-14)
