@@ -93,6 +93,7 @@ nav:
       - Per-wingbeat LQR: guide/control.md
       - The vehicle: guide/vehicle.md
       - Co-design: guide/design.md
+      - Vehicle co-design: guide/vehicle_design.md
       - Configs, statuses, resumable runs: guide/configs.md
   - Reproducing the papers: papers.md
   - Gallery: gallery/index.md

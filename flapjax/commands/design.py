@@ -3,8 +3,8 @@
 A config with a ``[design]`` table is solved (multi-start augmented Lagrangian, KKT
 polish, sensitivities, grid check for 2 variables, finite-difference check of the
 sensitivities); a ``[sweep]`` table evaluates a batch of designs in resumable chunks.
-Linkage and LQR-weight configs go to their own studies (the runner detects the kind
-from the file's tables among the design kinds).
+Linkage, LQR-weight and vehicle co-design configs go to their own studies (the runner
+detects the kind from the file's tables among the design kinds).
 """
 
 from __future__ import annotations
@@ -19,11 +19,16 @@ def add_arguments(p):
     add_study_arguments(p, "design", "zhang2017.toml (no CONFIG: configs/design.toml)")
 
 
+# kinds whose study is not ``flapjax.<kind>.run``: kind -> (module, function)
+_STUDIES = {"vehicle_design": ("flapjax.design", "run_vehicle_design")}
+
+
 def _run(cfg, out=None):
-    """The study of the config's kind: ``flapjax.<kind>.run`` (design, linkage, control)."""
+    """The study of the config's kind: ``flapjax.<kind>.run`` (design, linkage, control), or :data:`_STUDIES`'s."""
     import importlib
 
-    study = importlib.import_module(f"flapjax.{cfg.kind}").run
+    module, name = _STUDIES.get(cfg.kind, (f"flapjax.{cfg.kind}", "run"))
+    study = getattr(importlib.import_module(module), name)
     return study(cfg, out=out) if getattr(study, "takes_out", False) else study(cfg)
 
 

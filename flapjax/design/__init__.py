@@ -12,6 +12,8 @@ design sweep) -> files.
   sensitivities by config name, and their central-difference check.
 - :func:`evaluate_designs`, :func:`expand`, :func:`pareto_mask`: design sweeps.
 - :class:`DesignVariables`, :func:`evaluate`: the original five-variable interface.
+- :class:`VehicleDesignProblem`, :func:`vehicle_design_problem`, :func:`run_vehicle_design`: the
+  motor-driven vehicle's co-design (spring, gear, wing, LQR weights; config kind ``vehicle_design``).
 """
 
 from ._problem import CONSTRAINTS, OBJECTIVES, DesignProblem
@@ -33,6 +35,10 @@ from ._config import (DESIGN_SCHEMA, KIND, SWEEP_SCHEMA, DesignConfig, build_pro
 from ._results import check_named_sensitivities, named_sensitivities, physical_constraints, sensitivity_keys
 from ._sweep import evaluate_designs, expand, feasible_mask, pareto_mask
 from ._study import run
+from ._vehicle_design import (FIXED, PHYSICAL, VEHICLE_CONSTRAINTS, WEIGHT_GROUPS, VehicleDesignProblem,
+                              expand_weights, sequential_weights, vehicle_design_problem)
+from ._vehicle_config import VEHICLE_DESIGN_SCHEMA, load_vehicle_design_config
+from ._vehicle_study import build_vehicle_design, run_vehicle_design
 
 __all__ = [
     "CONSTRAINTS", "OBJECTIVES", "DesignProblem", "DesignVariables", "Metrics", "apply", "evaluate", "METRIC_NAMES",
@@ -40,5 +46,7 @@ __all__ = [
     "vehicle_metrics", "DESIGN_SCHEMA", "KIND", "SWEEP_SCHEMA", "DesignConfig", "build_problem", "design_config",
     "design_config_from_dict", "load_design_config", "parameter_value", "check_named_sensitivities",
     "named_sensitivities", "physical_constraints", "sensitivity_keys", "evaluate_designs", "expand", "feasible_mask",
-    "pareto_mask", "run",
+    "pareto_mask", "run", "FIXED", "PHYSICAL", "VEHICLE_CONSTRAINTS", "WEIGHT_GROUPS", "VehicleDesignProblem",
+    "expand_weights", "sequential_weights", "vehicle_design_problem", "VEHICLE_DESIGN_SCHEMA",
+    "load_vehicle_design_config", "run_vehicle_design", "build_vehicle_design",
 ]

@@ -1,0 +1,97 @@
+"""Config kind ``vehicle_design``: a vehicle config (``configs/vehicle_direct.toml`` tables, merged over it)
+plus a ``[design]`` table: the vehicle co-design of :class:`~flapjax.design.VehicleDesignProblem`.
+
+``flapjax design configs/vehicle_design.toml`` detects this kind by its vehicle tables ([motor],
+[gear], [spring], ...) among the design kinds. Bounds are ``[lower, upper]`` in the key's unit;
+a variable left out (or the frequency, by default) stays at the vehicle's value.
+"""
+
+from __future__ import annotations
+
+from ..config import ConfigError, Field, Kind, load
+
+__all__ = ["VEHICLE_DESIGN_SCHEMA", "KIND", "load_vehicle_design_config"]
+
+VEHICLE_DESIGN_SCHEMA = {
+    "objective": Field(str, "min_power", choices=("min_power",), doc="total electrical hover power of both motors"),
+    "quick": Field(bool, False, doc="test settings: 4 blade elements, 60 steps, 1 start, 2 x 4 L-BFGS iterations, "
+                                    "no random starts, derivative-free baseline of 10 evaluations"),
+    "starts": Field(int, 1, min=1, max=64, doc="multi-start count (start 0: the sequential design)"),
+    "seed": Field(int, 0, min=0, doc="seed of the random starts"),
+    "start_spread": Field(float, 0.15, positive=True, doc="std of the starts around the base (box coordinates)"),
+    "outer": Field(int, 3, min=1, doc="augmented-Lagrangian multiplier updates"),
+    "inner": Field(int, 8, min=1, doc="L-BFGS iterations per update"),
+    "steps": Field(int, 100, positive=True, doc="Tsit5 steps per period of the design model (its base cycle is solved on it too)"),
+    "samples": Field(int, 48, min=4, doc="samples per cycle for the stroke and current peaks"),
+    "blade_elements": Field(int, 4, min=1, doc="blade elements per wing of the design model (replaces aero.n_segments)"),
+    "random_starts": Field(int, 0, min=0, doc="the 'no better start' check: solves from this many random starts"),
+    "derivative_free_evaluations": Field(int, 30, min=0,
+                                         doc="Nelder-Mead evaluation cap (0: the co-design's wall time / evaluation time)"),
+    "check_sensitivities": Field(bool, False, doc="central differences of the re-solved optimum for body mass"),
+    "log_weight_bound": Field(float, 3.0, positive=True, doc="box |log w| <= this for the LQR weight groups"),
+    "weights": Field(bool, True, doc="the LQR weight groups are variables (false: identity weights)"),
+    "variables": {
+        "spring_stiffness": Field(list, [4.5e-3, 7.5e-3], unit="N*m/rad", positive=True, doc="K_s bounds"),
+        "gear_ratio": Field(list, [8.0, 13.0], positive=True, doc="N_g bounds"),
+        "wing_span": Field(list, [65.0, 85.0], unit="mm", si="m", positive=True, doc="wing span bounds"),
+        "wing_chord": Field(list, [26.0, 34.0], unit="mm", si="m", positive=True, doc="wing chord bounds"),
+        "frequency": Field(list, None, unit="Hz", positive=True, doc="drive frequency bounds (default: given)"),
+    },
+    "constraints": {
+        "spectral_radius_max": Field(float, 0.8, positive=True, max=1.0, doc="closed-loop per-wingbeat spectral radius"),
+        "stroke_max": Field(float, None, unit="deg", si="rad", positive=True, doc="max |phi| (default: stops.angle)"),
+        "voltage_max": Field(float, None, unit="V", positive=True, doc="peak |V| (default: motor.voltage_max)"),
+        "current_max": Field(float, None, unit="A", positive=True, doc="peak |i| (default: motor.current_max)"),
+    },
+}
+"""The ``[design]`` table of a vehicle co-design."""
+
+VARIABLE_NAMES = {"spring_stiffness": "spring.stiffness", "gear_ratio": "gear.ratio", "wing_span": "wing.span",
+                  "wing_chord": "wing.chord", "frequency": "drive.frequency"}
+"""[design.variables] key -> :data:`flapjax.design.PHYSICAL` name."""
+
+
+def _schema():
+    from ..vehicle._config import vehicle_schema
+
+    s = vehicle_schema()
+    s["design"] = VEHICLE_DESIGN_SCHEMA
+    return s
+
+
+def _check(values, file):
+    from ..vehicle._config import KIND as VEHICLE
+
+    VEHICLE.check(values, file)
+    if values["drive"]["kind"] != "direct":
+        raise ConfigError(file, "drive.kind", "the vehicle co-design is implemented for the direct drive (phase 1)")
+    if values["drive"]["free_frequency"]:
+        raise ConfigError(file, "drive.free_frequency", "the co-design takes the frequency as given or as a "
+                          "[design.variables] frequency bound; use false")
+    for key, b in values["design"]["variables"].items():
+        if b is not None and (len(b) != 2 or not b[1] > b[0]):
+            raise ConfigError(file, f"design.variables.{key}", f"expected [lower, upper] with upper > lower, got {b}")
+
+
+def _prepare(defaults, user, file):
+    from ..vehicle._config import KIND as VEHICLE
+
+    return VEHICLE.prepare(defaults, user, file)
+
+
+def _tables():
+    from ..vehicle._config import _TABLES
+
+    return tuple(_TABLES) + ("design",)
+
+
+KIND = Kind("vehicle_design", _schema, defaults=("vejdani2022", "vehicle_direct"),
+            tables=("drive", "motor", "gear", "spring", "stops", "fourbar", "waveform", "limit_cycle", "lqr", "recovery",
+                    "output", "design"),
+            check=_check, prepare=_prepare, design=True)
+"""The ``vehicle_design`` config kind (``flapjax design`` runs it)."""
+
+
+def load_vehicle_design_config(path=None):
+    """The resolved vehicle co-design config: ``path`` over ``configs/vehicle_direct.toml`` (SI)."""
+    return load("vehicle_design", path)

@@ -1,0 +1,413 @@
+"""Vehicle co-design (issue 14, phase 1): spring, gear, wing and LQR weights of the direct-drive vehicle
+in one problem on the optimisation core.
+
+:class:`VehicleDesignProblem` is an :class:`flapjax.optimize.AbstractProblem` over the motor-driven
+vehicle of :mod:`flapjax.vehicle`:
+
+* **Variables** (SI, log-scaled): any of :data:`PHYSICAL` (K_s, N_g, wing span, wing chord, the drive
+  frequency) and the LQR log-weights of :data:`WEIGHT_GROUPS` (diagonal weights on the scaled system of
+  :func:`flapjax.vehicle.vehicle_lqr`, one per state or input group, linear in the box |log w| <= bound).
+* **Wing scaling.** The hover body's wings are slender rods (:class:`flapjax.hover.HoverParams`):
+  inertia m_w S^2 / 3 about the stroke axis, blade-element aerodynamics over span S and chord c. A design
+  wing keeps the base wing's areal density: m_w = m_w0 (S c) / (S0 c0), so its inertia scales as
+  S^3 c and the vehicle's weight includes the two wings.
+* **Inner unknowns.** The hovering limit cycle by :func:`flapjax.vehicle.hover_solution` (Newton,
+  implicit-function-theorem derivative), warm-started from the base cycle stored in the problem.
+* **Objective.** Total mean electrical power of both motors [W].
+* **Constraints** (g <= 0, normalised by their limits, the array field ``limits``):
+  ``spectral_radius`` (smooth max of the closed-loop multipliers of the full-state per-wingbeat LQR
+  <= rho_max), ``stroke`` (smooth max of |phi| over the cycle <= the stops), ``voltage`` (smooth max of
+  the two motors' peak |V| <= V_max), ``current`` (smooth max of |i| over the cycle <= I_max). The
+  smooth maxima (log-sum-exp) bound the exact ones from above, so a feasible design is feasible
+  exactly; the exact values are in :meth:`VehicleDesignProblem.info` and the spectral radius's in
+  ``Evaluation.report``.
+* **Fixed parameters** the sensitivities see: ``body_mass``, ``air_density``, ``resistance`` (R_a),
+  ``torque_constant`` (K_a) and the ``limits``; the core returns dP*/dθ for each (envelope theorem).
+
+Derivatives. The chain (Newton limit cycle -> one wingbeat with its Jacobians A = dP/dy, B = dP/du ->
+samples of the cycle) runs in forward mode only (diffrax ``ForwardMode``, optimistix implicit adjoint),
+so it is wrapped in one ``jax.custom_jvp`` whose rule computes its Jacobian with respect to the
+physical variables (and, only when asked, the fixed parameters: symbolic zeros) by ``jax.jacfwd`` and
+returns J @ dθ: linear, hence reverse-differentiable by transposition; the LQR part (DARE, eigenvalues)
+is plain JAX. The chain and its Jacobian are two compiled programs of their own (kept on disk by
+:mod:`flapjax.compilation`), reached from the traced problem through ``jax.pure_callback`` (starts
+vmapped sequentially): inlined, the solver's programs would hold several copies of them, each minutes
+to compile. Second derivatives are not provided (the Jacobian is held constant): the core's KKT
+polish (Newton on the KKT equations) would see no curvature, so it is off and the optimum is the
+best feasible iterate of the augmented Lagrangian (L-BFGS inner solver).
+
+Status. Each evaluation's status is the Newton's (NOT_CONVERGED, or the integrator's), NOT_CONVERGED
+where the re-solved cycle's periodicity residual exceeds ``residual_tol``, or the DARE's: never a silent
+NaN (non-finite values carry a non-ok status).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import hashlib
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import numpy as np
+from jax.custom_derivatives import SymbolicZero
+
+from ..compilation import program
+from ..optimize import AbstractProblem, Evaluation
+from ..status import Status
+
+__all__ = ["PHYSICAL", "WEIGHT_GROUPS", "FIXED", "VEHICLE_CONSTRAINTS", "VehicleDesignProblem",
+           "vehicle_design_problem", "expand_weights", "sequential_weights"]
+
+PHYSICAL = {
+    "spring.stiffness": "torsion spring K_s [N m/rad]",
+    "gear.ratio": "gear ratio N_g",
+    "wing.span": "wing span S [m] (wing mass scales with S c)",
+    "wing.chord": "wing chord c [m]",
+    "drive.frequency": "drive frequency [Hz] (given frequency of the hover solve)",
+}
+"""Physical design variables (name: meaning, SI)."""
+
+WEIGHT_GROUPS = {
+    "lqr.q_position": (0, 1, 2),
+    "lqr.q_attitude": (3, 4, 5),
+    "lqr.q_drive": (6, 7),
+    "lqr.q_rates": tuple(range(8, 16)),
+    "lqr.r_voltage": (16, 17, 19, 20),
+    "lqr.r_split": (18, 21),
+}
+"""LQR log-weight groups: name -> indices into theta = (log q [16], log r [6]) of the scaled system."""
+
+FIXED = ("body_mass", "air_density", "resistance", "torque_constant")
+"""Fixed physical parameters held as array fields (their sensitivities are reported)."""
+
+VEHICLE_CONSTRAINTS = ("spectral_radius", "stroke", "voltage", "current")
+"""The normalised inequality constraints, in order (limits: rho_max, stop angle [rad], V_max [V], I_max [A])."""
+
+
+def expand_weights(w):
+    """Group log-weights (len(WEIGHT_GROUPS)) -> theta [22] = (log q [16], log r [6])."""
+    theta = jnp.zeros(22)
+    for j, idx in enumerate(WEIGHT_GROUPS.values()):
+        theta = theta.at[jnp.asarray(idx)].set(w[j])
+    return theta
+
+
+class _Frozen:
+    """A pytree held as a static field: hashed and printed by its content (so that programs are keyed
+    by it, on disk too), never traced."""
+
+    def __init__(self, value):
+        self.value = value
+        leaves, treedef = jax.tree_util.tree_flatten(value)
+        h = hashlib.sha256(str(treedef).encode())
+        for x in leaves:
+            a = np.asarray(x)
+            h.update(str((a.shape, a.dtype)).encode())
+            h.update(np.ascontiguousarray(a).tobytes())
+        self.digest = h.hexdigest()[:24]
+
+    def __hash__(self):
+        return hash(self.digest)
+
+    def __eq__(self, other):
+        return isinstance(other, _Frozen) and other.digest == self.digest
+
+    def __repr__(self):
+        return f"Frozen({self.digest})"
+
+
+def _smax(x, k):
+    """Log-sum-exp smooth maximum over all entries (>= the max, by at most log(N)/k)."""
+    x = jnp.ravel(x)
+    m = jax.lax.stop_gradient(jnp.max(x))
+    m = jnp.where(jnp.isfinite(m), m, 0.0)
+    return m + jnp.log(jnp.sum(jnp.exp(k * (x - m)))) / k
+
+
+class _Setup(eqx.Module):
+    """The static part of the problem: base vehicle, base cycle, numerics (hashable by content)."""
+
+    base: _Frozen = eqx.field(static=True)  # flapjax.vehicle.VehicleParams
+    cycle: _Frozen = eqx.field(static=True)  # (y* [16], u* [6], T* [s]) of the base vehicle
+    physical: tuple = eqx.field(static=True)  # names of the physical variables, in order
+    steps: int = eqx.field(static=True)
+    samples: int = eqx.field(static=True)
+    free: tuple = eqx.field(static=True)
+    newton_steps: int = eqx.field(static=True)
+    tol: float = eqx.field(static=True)
+
+    def vehicle(self, xp, fixed):
+        """The vehicle at a design.
+
+        Arguments:
+            xp: the physical variables (``physical`` order, SI); fixed: :data:`FIXED` values.
+
+        Returns:
+            (VehicleParams, drive period T [s]).
+        """
+        p = self.base.value
+        v = dict(zip(self.physical, [xp[i] for i in range(len(self.physical))]))
+        d, b = p.drive, p.body
+        two = lambda s: jnp.full((2,), 1.0) * s  # noqa: E731
+        S0, c0 = b.wing_length, b.wing_chord
+        S, c = v.get("wing.span", S0), v.get("wing.chord", c0)
+        d = eqx.tree_at(lambda t: (t.spring_N_m_rad, t.gear.ratio, t.motor.resistance_ohm, t.motor.torque_constant_N_m_A),
+                        d, (two(v.get("spring.stiffness", d.spring_N_m_rad[0])), two(v.get("gear.ratio", d.gear.ratio[0])),
+                            two(fixed[2]), two(fixed[3])))
+        b = eqx.tree_at(lambda t: (t.wing_length, t.wing_chord, t.wing_mass, t.body_mass, t.air_density), b,
+                        (S, c, b.wing_mass * (S * c) / (S0 * c0), fixed[0], fixed[1]))
+        T = 1.0 / v["drive.frequency"] if "drive.frequency" in v else jnp.asarray(self.cycle.value[2], jnp.float64)
+        return dataclasses.replace(p, drive=d, body=b), T
+
+
+def _physics(setup: _Setup, xp, fixed):
+    """Re-solved hover cycle and everything the problem needs from it (a dict of arrays)."""
+    from ..vehicle import hover_solution, input_scale, state_scale, trajectory, wingbeat
+
+    p, T = setup.vehicle(xp, fixed)
+    y0, u0, _ = setup.cycle.value
+    y, u, T1, st = hover_solution(p, jnp.asarray(y0), jnp.asarray(u0), T, free=setup.free, steps=setup.steps,
+                                  rtol=setup.tol, atol=setup.tol, max_steps=setup.newton_steps)
+
+    def beat(y_, u_):
+        y1, I, s = wingbeat(p, y_, u_, T1, steps=setup.steps)
+        return y1, (y1, I, s)
+
+    (A, B), (y1, I, s1) = jax.jacfwd(beat, argnums=(0, 1), has_aux=True)(y, u)
+    sx = state_scale(p, T1)
+    su = jnp.asarray(input_scale(p))
+    ts = jnp.linspace(0.0, 1.0, setup.samples, endpoint=False) * T1
+    tr, s2 = trajectory(p, y, u, T1, ts, setup.steps)
+    residual = jnp.max(jnp.abs((y1 - y) / sx))
+    status = jnp.maximum(jnp.maximum(st, s1), s2)
+    status = jnp.where((residual <= 1e-9) | (status != Status.OK), status, jnp.int32(Status.NOT_CONVERGED))
+    return dict(power=jnp.sum(I["electrical"]) / T1, force_error=I["force"][2] / T1 - p.body.weight,
+                residual=residual, y=y, u=u, T=T1, A=A * sx[None, :] / sx[:, None], B=B * su[None, :] / sx[:, None],
+                phi=tr["phi"], current=tr["current"], status=status.astype(jnp.float64))
+
+
+def _chain_jacobian(setup: _Setup, xp, fixed, live: tuple):
+    """The hover chain's outputs and their Jacobians with respect to the arguments ``live`` (0: xp, 1: fixed)."""
+    primals = (xp, fixed)
+
+    def f(*a):
+        full = list(primals)
+        for i, ai in zip(live, a):
+            full[i] = ai
+        out = _physics(setup, *full)
+        return out, out
+
+    Js, out = jax.jacfwd(f, argnums=tuple(range(len(live))), has_aux=True)(*(primals[i] for i in live))
+    return out, Js
+
+
+# The chain runs in its own compiled programs, called from the traced problem by a host callback: the
+# solver's programs (augmented Lagrangian, line search, multi-start vmap) then hold a few callbacks
+# instead of several inlined copies of the chain and its Jacobian (which take minutes each to compile).
+_values_program = program(_physics, name="flapjax.design.vehicle_chain")
+_jacobian_program = program(_chain_jacobian, name="flapjax.design.vehicle_chain_jacobian")
+_SHAPES: dict = {}
+
+
+def _shapes(setup, xp, fixed, live):
+    key = (setup, xp.shape, fixed.shape, live)
+    if key not in _SHAPES:
+        _SHAPES[key] = jax.eval_shape(lambda a, b: _chain_jacobian(setup, a, b, live) if live else _physics(setup, a, b),
+                                      xp, fixed)
+    return _SHAPES[key]
+
+
+def _call(setup, xp, fixed, live=()):
+    shapes = _shapes(setup, jax.ShapeDtypeStruct(xp.shape, xp.dtype), jax.ShapeDtypeStruct(fixed.shape, fixed.dtype), live)
+
+    def host(a, b):
+        a, b = jnp.asarray(a), jnp.asarray(b)
+        out = _jacobian_program(setup, a, b, live) if live else _values_program(setup, a, b)
+        return jax.tree.map(np.asarray, out)
+
+    return jax.pure_callback(host, shapes, xp, fixed, vmap_method="sequential")
+
+
+def _chain(setup, xp, fixed):
+    return _call(setup, xp, fixed)
+
+
+def _jvp_rule(setup, primals, tangents):
+    live = tuple(i for i, t in enumerate(tangents) if not isinstance(t, SymbolicZero))
+    if not live:
+        out = _call(setup, *primals)
+        return out, jax.tree.map(jnp.zeros_like, out)
+    out, Js = _call(setup, *primals, live=live)
+    # out is a flat dict of arrays; Js[key] holds one Jacobian per live argument; no curvature (module docstring)
+    tan = {key: sum(jnp.tensordot(Js[key][j], tangents[i], axes=tangents[i].ndim) for j, i in enumerate(live))
+           for key in out}
+    tan["status"] = jnp.zeros_like(out["status"])
+    return out, tan
+
+
+_hover_chain = jax.custom_jvp(_chain, nondiff_argnums=(0,))
+_hover_chain.defjvp(_jvp_rule, symbolic_zeros=True)
+
+
+class VehicleDesignProblem(AbstractProblem):
+    """Minimum hover power of the direct-drive vehicle over spring, gear, wing and LQR weights (module docstring).
+
+    Fields:
+        lower, upper: SI bounds of the variables [n] (physical first, then the LQR log-weights).
+        limits: [4] rho_max, stroke stop [rad], V_max [V], I_max [A] (:data:`VEHICLE_CONSTRAINTS`).
+        body_mass [kg], air_density [kg/m^3], resistance [ohm], torque_constant [N m/A]: fixed parameters.
+        setup: base vehicle, base cycle and numerics (static).
+        x0: the base design [n] (start 0, static).
+        weight_names: the LQR log-weight groups used (static; the others stay 0).
+        rho_sharpness, peak_sharpness: log-sum-exp sharpness of the spectral radius and of the peaks (on
+            values normalised by their limits) (static).
+    """
+
+    lower: jax.Array
+    upper: jax.Array
+    limits: jax.Array
+    body_mass: jax.Array
+    air_density: jax.Array
+    resistance: jax.Array
+    torque_constant: jax.Array
+    setup: _Setup = eqx.field(static=True)
+    x0: tuple = eqx.field(static=True)
+    weight_names: tuple = eqx.field(static=True)
+    rho_sharpness: float = eqx.field(static=True, default=200.0)
+    peak_sharpness: float = eqx.field(static=True, default=200.0)
+
+    @property
+    def variables(self):
+        """The physical variables (:data:`PHYSICAL` order), then the LQR weight groups."""
+        return tuple(self.setup.physical) + tuple(self.weight_names)
+
+    @property
+    def log_scale(self):
+        """Log-spaced boxes for the (positive) physical variables, linear for the log-weights."""
+        return (True,) * len(self.setup.physical) + (False,) * len(self.weight_names)
+
+    inequality_names = VEHICLE_CONSTRAINTS
+    equality_names = ()
+    maximize = False
+
+    def initial(self):
+        """The base design (start 0)."""
+        return jnp.asarray(self.x0, jnp.float64)
+
+    def fixed(self):
+        """The fixed parameters as a vector, :data:`FIXED` order."""
+        return jnp.stack([self.body_mass, self.air_density, self.resistance, self.torque_constant])
+
+    def _weights(self, x):
+        """All :data:`WEIGHT_GROUPS` log-weights at ``x`` (0 for the groups that are not variables)."""
+        k = len(self.setup.physical)
+        w = jnp.zeros(len(WEIGHT_GROUPS))
+        for j, name in enumerate(self.weight_names):
+            w = w.at[list(WEIGHT_GROUPS).index(name)].set(x[k + j])
+        return w
+
+    def outputs(self, x):
+        """Every quantity at design ``x``: the hover chain's dict plus the exact and smooth constraint values."""
+        from ..control._weights import lqr_objective
+        from ..vehicle import peak_voltage
+
+        k = len(self.setup.physical)
+        ph = _hover_chain(self.setup, x[:k], self.fixed())
+        rho_s, (rho, lqr_st) = lqr_objective(expand_weights(self._weights(x)), ph["A"], ph["B"], self.rho_sharpness)
+        lim = self.limits
+        vpk = peak_voltage(self.setup.base.value, ph["u"])
+        ks = self.peak_sharpness
+        smooth = jnp.stack([rho_s / lim[0], _smax(jnp.abs(ph["phi"]) / lim[1], ks), _smax(vpk / lim[2], ks),
+                            _smax(jnp.abs(ph["current"]) / lim[3], ks)])
+        exact = jnp.stack([rho, jnp.max(jnp.abs(ph["phi"])), jnp.max(vpk), jnp.max(jnp.abs(ph["current"]))])
+        st = jnp.maximum(ph["status"].astype(jnp.int32), lqr_st.astype(jnp.int32))
+        vals = jnp.concatenate([jnp.stack([ph["power"]]), smooth, exact])
+        st = jnp.where(jnp.all(jnp.isfinite(vals)), st, jnp.maximum(st, jnp.int32(Status.UNSTABLE)))
+        return dict(ph, smooth=smooth, exact=exact, status=st, rho_smooth=rho_s)
+
+    def evaluate(self, x) -> Evaluation:
+        """Power [W], the four normalised constraints, status, and the exact spectral radius as report."""
+        o = self.outputs(x)
+        return Evaluation(objective=o["power"], inequality=o["smooth"] - 1.0, equality=jnp.zeros((0,)),
+                          status=o["status"], report=o["power"])
+
+    def info(self, x) -> dict:
+        """Exact values at ``x``: power, constraint values against limits, hover residual, force error, cycle."""
+        from ..status import status_names
+
+        o = jax.tree.map(np.asarray, _outputs_at(self, jnp.asarray(x, jnp.float64)))
+        lim = np.asarray(self.limits)
+        return {"power_W": float(o["power"]), "spectral_radius": float(o["exact"][0]),
+                "spectral_radius_smooth": float(o["rho_smooth"]), "stroke_amplitude_deg": float(np.degrees(o["exact"][1])),
+                "voltage_peak_V": float(o["exact"][2]), "current_peak_A": float(o["exact"][3]),
+                "limits": {"spectral_radius": float(lim[0]), "stroke_deg": float(np.degrees(lim[1])),
+                           "voltage_V": float(lim[2]), "current_A": float(lim[3])},
+                "exact_margins": {n: float(o["exact"][i] / lim[i] - 1.0) for i, n in enumerate(VEHICLE_CONSTRAINTS)},
+                "periodicity_residual": float(o["residual"]), "force_error_N": float(o["force_error"]),
+                "frequency_hz": float(1.0 / o["T"]), "u_star": o["u"].tolist(), "y_star": o["y"].tolist(),
+                "status": status_names(np.reshape(o["status"], (1,)))[0]}
+
+
+@program
+def _outputs_at(problem: VehicleDesignProblem, x):
+    o = problem.outputs(x)
+    return {k: o[k] for k in ("power", "exact", "rho_smooth", "residual", "force_error", "T", "u", "y", "status", "A", "B")}
+
+
+def sequential_weights(problem: VehicleDesignProblem, x, *, starts=4, steps=100, rounds=5, lr=0.1, bound=3.0, seed=0):
+    """The LQR weights designed on the vehicle at ``x`` alone (:func:`flapjax.vehicle.vehicle_lqr` on its A, B):
+    the last step of the sequential design. Returns vehicle_lqr's dict (on the scaled system: sx = su = 1)."""
+    from ..vehicle import vehicle_lqr
+
+    o = _outputs_at(problem, jnp.asarray(x, jnp.float64))
+    A, B = np.asarray(o["A"]), np.asarray(o["B"])
+    return vehicle_lqr(A, B, np.ones(A.shape[0]), np.ones(B.shape[1]), design=True, starts=starts, steps=steps,
+                       rounds=rounds, lr=lr, bound=bound, seed=seed)
+
+
+def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple = tuple(WEIGHT_GROUPS), weight_bound: float = 3.0,
+                           limits: dict, steps: int, samples: int = 48, newton_steps: int = 20, tol: float = 1e-11,
+                           free=None, rho_sharpness: float = 200.0, peak_sharpness: float = 200.0) -> VehicleDesignProblem:
+    """Build a :class:`VehicleDesignProblem`.
+
+    Arguments:
+        p: the base :class:`flapjax.vehicle.VehicleParams` (direct drive, given frequency).
+        cycle: (y* [16], u* [6], T* [s]) of its hovering limit cycle (:func:`flapjax.vehicle.find_vehicle_limit_cycle`).
+        variables: {name in :data:`PHYSICAL`: (lower, upper)} (SI; frequency in Hz).
+        weights: the LQR weight groups that are variables (keys of :data:`WEIGHT_GROUPS`), each in [-bound, bound].
+        limits: {"spectral_radius", "stroke" [rad], "voltage" [V], "current" [A]}.
+        steps: Tsit5 steps per period; samples: points per cycle for the peaks; newton_steps, tol: the hover Newton.
+        free: the hover solve's free control coordinates (default: the cosine waveform's, frequency given).
+        rho_sharpness, peak_sharpness: smooth-max sharpness.
+
+    Returns:
+        The problem, with the base design (base K_s, N_g, wing, frequency; zero log-weights) as start 0.
+    """
+    from ..vehicle import FREE_DEFAULT
+
+    for name in variables:
+        if name not in PHYSICAL:
+            raise ValueError(f"unknown vehicle design variable {name!r}; known: {list(PHYSICAL)} and {list(WEIGHT_GROUPS)}")
+    for name in weights:
+        if name not in WEIGHT_GROUPS:
+            raise ValueError(f"unknown LQR weight group {name!r}; known: {list(WEIGHT_GROUPS)}")
+    physical = tuple(n for n in PHYSICAL if n in variables)
+    y, u, T = (np.asarray(c, np.float64) for c in cycle)
+    base = {"spring.stiffness": float(p.drive.spring_N_m_rad[0]), "gear.ratio": float(p.drive.gear.ratio[0]),
+            "wing.span": float(p.body.wing_length), "wing.chord": float(p.body.wing_chord), "drive.frequency": 1.0 / float(T)}
+    setup = _Setup(base=_Frozen(p), cycle=_Frozen((y, u, float(T))), physical=physical, steps=int(steps),
+                   samples=int(samples), free=tuple(FREE_DEFAULT["cosine"] if free is None else free),
+                   newton_steps=int(newton_steps), tol=float(tol))
+    lo = [variables[n][0] for n in physical] + [-weight_bound] * len(weights)
+    hi = [variables[n][1] for n in physical] + [weight_bound] * len(weights)
+    x0 = [min(max(base[n], variables[n][0]), variables[n][1]) for n in physical] + [0.0] * len(weights)
+    f = lambda v: jnp.asarray(v, jnp.float64)  # noqa: E731
+    return VehicleDesignProblem(
+        lower=f(lo), upper=f(hi),
+        limits=f([limits["spectral_radius"], limits["stroke"], limits["voltage"], limits["current"]]),
+        body_mass=f(p.body.body_mass), air_density=f(p.body.air_density),
+        resistance=f(p.drive.motor.resistance_ohm[0]), torque_constant=f(p.drive.motor.torque_constant_N_m_A[0]),
+        x0=tuple(float(v) for v in x0), setup=setup, weight_names=tuple(weights), rho_sharpness=float(rho_sharpness),
+        peak_sharpness=float(peak_sharpness))

@@ -1,0 +1,263 @@
+"""The vehicle co-design study (``flapjax design configs/vehicle_design.toml``): base limit cycle ->
+:class:`~flapjax.design.VehicleDesignProblem` -> the optimisation core -> baselines and checks -> summary.json.
+
+* **co-design**: :func:`flapjax.optimize.solve` (multi-start augmented Lagrangian with L-BFGS inner
+  steps, no KKT polish: the problem gives no curvature, see :mod:`._vehicle_design`), envelope
+  sensitivities for every array field (body mass, air density, R_a, K_a, limits, bounds).
+* **baseline_sequential**: what a practitioner does today: Zhang & Deng's gear (N_g = 10) and the Table 1
+  wing as given in the vehicle config, the spring by Zhang & Deng's rule (omega_n at the wingbeat
+  frequency: K_s = (m_w S^2 / 3 + eta_g N_g^2 J_m + J_g) (2 pi f)^2), then the LQR weights optimised on that
+  vehicle alone (:func:`flapjax.vehicle.vehicle_lqr`, full diagonal weights). Their group means (log) make
+  start 0 of the co-design, so that the co-design starts from the sequential design.
+* **baseline_derivative_free**: the core's Nelder-Mead on the same joint problem from the same base
+  design, with the co-design's wall time as its budget (evaluations = wall time / time per evaluation).
+* checks: the optimum's exact constraints and hover residual; ``random_starts`` solves from random
+  starts ("no better start"); dP*/d(body mass) against central differences of the re-solved optimum
+  (warm re-solves of the perturbed problem from the optimum).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+
+import jax.numpy as jnp
+import numpy as np
+
+from .. import optimize as opt
+from ..progress import info, progress
+from ..study import Study
+
+__all__ = ["run_vehicle_design", "build_vehicle_design", "QUICK"]
+
+QUICK = dict(blade_elements=4, steps=60, samples=24, starts=1, outer=2, inner=4, random_starts=0,
+             derivative_free_evaluations=10)
+"""The ``quick = true`` settings (tests): coarse model, one start, few iterations."""
+
+
+def _settings(d: dict) -> dict:
+    s = dict(d)
+    if d["quick"]:
+        s.update(QUICK)
+    return s
+
+
+def _options(s, *, starts=None, seed=None, spread="base"):
+    return opt.SolverOptions(starts=int(starts or s["starts"]), seed=int(s["seed"] if seed is None else seed),
+                             start_spread=s["start_spread"] if spread == "base" else spread, inner_solver="lbfgs",
+                             outer=int(s["outer"]), inner=int(s["inner"]), polish=False, track_best=True)
+
+
+def _resonant_spring(p, f_hz):
+    """Zhang & Deng's rule: K_s with omega_n = 2 pi f for the rod wing plus the reflected drive inertia."""
+    from ..vehicle import reflected_inertia
+
+    J = float(p.body.wing_mass) * float(p.body.wing_length) ** 2 / 3.0 + float(np.asarray(reflected_inertia(p.drive))[0])
+    return J * (2 * np.pi * f_hz) ** 2
+
+
+def build_vehicle_design(config=None) -> dict:
+    """The base limit cycle and the :class:`~flapjax.design.VehicleDesignProblem` of a ``vehicle_design`` config.
+
+    Arguments:
+        config: a Config, a TOML path or ``None`` (the shipped ``configs/vehicle_design.toml``).
+
+    Returns:
+        dict ``config``, ``settings`` (the [design] table with the quick settings applied), ``params`` (the
+        design model's VehicleParams), ``cycle`` (its :class:`~flapjax.vehicle.VehicleLimitCycle`),
+        ``limits``, ``frequency_hz`` and ``problem`` (None when the base cycle did not converge).
+    """
+    from ..config import default_config_path, resolve
+    from ..vehicle import find_vehicle_limit_cycle, vehicle_params_from_config
+    from ._vehicle_config import VARIABLE_NAMES
+    from ._vehicle_design import WEIGHT_GROUPS, vehicle_design_problem
+
+    cfg = resolve("vehicle_design", default_config_path("vehicle_design") if config is None else config)
+    c = cfg.values
+    s = _settings(c["design"])
+    p = vehicle_params_from_config(cfg)
+    p = dataclasses.replace(p, body=dataclasses.replace(p.body, n_segments=int(s["blade_elements"])))
+    steps = int(s["steps"])
+    wf, mo, cons = c["waveform"], c["motor"], c["design"]["constraints"]
+    limits = dict(spectral_radius=cons["spectral_radius_max"],
+                  stroke=cons["stroke_max"] if cons["stroke_max"] is not None else c["stops"]["angle"],
+                  voltage=cons["voltage_max"] if cons["voltage_max"] is not None else mo["voltage_max"],
+                  current=cons["current_max"] if cons["current_max"] is not None else mo["current_max"])
+    f0 = float(c["drive"]["frequency"])
+    lc = find_vehicle_limit_cycle(p, np.array([wf["amplitude"], wf["bias"], wf["split_cycle"]] * 2), 1.0 / f0, steps=steps,
+                                  settle=int(wf["settle"]), voltage_max=np.inf, samples=int(s["samples"]))
+    out = dict(config=cfg, settings=s, params=p, cycle=lc, limits=limits, frequency_hz=f0, problem=None)
+    if lc.status != 0:
+        return out
+    variables = {VARIABLE_NAMES[k]: tuple(v) for k, v in c["design"]["variables"].items() if v is not None}
+    weights = tuple(WEIGHT_GROUPS) if s["weights"] else ()
+    out["problem"] = vehicle_design_problem(p, (lc.y_star, lc.u_star, lc.period_s), variables=variables, weights=weights,
+                                            weight_bound=float(s["log_weight_bound"]), limits=limits, steps=steps,
+                                            samples=int(s["samples"]),
+                                            newton_steps=int(c["limit_cycle"]["max_iterations"]),
+                                            tol=float(c["limit_cycle"]["tolerance"]))
+    return out
+
+
+def run_vehicle_design(config=None, *, out=None) -> Study:
+    """Run the vehicle co-design (module docstring).
+
+    Arguments:
+        config: a ``vehicle_design`` :class:`~flapjax.config.Config`, a TOML path, or ``None`` (the shipped
+            ``configs/vehicle_design.toml``).
+        out: unused (no chunks); accepted for the ``flapjax design`` runner.
+
+    Returns:
+        A :class:`~flapjax.study.Study`: summary keys ``problem``, ``objective``, ``design``, ``constraints``,
+        ``sensitivities``, ``evaluations``, ``wall_s``, ``status``, ``baseline_sequential``,
+        ``baseline_derivative_free``, ``hover``, ``sensitivity_check``, ``random_starts``.
+    """
+    from ._vehicle_design import WEIGHT_GROUPS, _outputs_at, sequential_weights
+
+    t_all = time.perf_counter()
+    bar = progress(total=6, desc="vehicle co-design", unit="stage")
+    built = build_vehicle_design(config)
+    cfg, s, p, lc, limits, f0 = (built[k] for k in ("config", "settings", "params", "cycle", "limits", "frequency_hz"))
+    c = cfg.values
+    steps = int(s["steps"])
+    problem = built["problem"]
+    bar.update(1)
+    if problem is None:
+        bar.close()
+        return Study(kind="design", title=f"flapjax design (vehicle): {cfg.file}", config=cfg, status="base_cycle_failed",
+                     summary={"problem": {"kind": "vehicle"}, "status": "base_cycle_failed",
+                              "base_cycle_residual": lc.periodicity_residual},
+                     headline=f"vehicle co-design: the base vehicle's limit cycle did not converge ({lc.status})")
+    info(f"flapjax design (vehicle): min hover power over {', '.join(problem.variables)} "
+         f"({s['starts']} starts, {steps} steps, {s['blade_elements']} blade elements)")
+
+    # ---- sequential baseline: the resonance rule for K_s on the given gear and wing, then the LQR weights
+    x_seq = np.asarray(problem.initial()).copy()
+    k = len(problem.setup.physical)
+    if "spring.stiffness" in problem.setup.physical:
+        j = problem.setup.physical.index("spring.stiffness")
+        x_seq[j] = np.clip(_resonant_spring(p, f0), float(problem.lower[j]), float(problem.upper[j]))
+    t0 = time.perf_counter()
+    lq = c["lqr"]
+    seq_lqr = sequential_weights(problem, x_seq, starts=lq["starts"], steps=lq["steps"], rounds=lq["rounds"],
+                                 lr=lq["learning_rate"], bound=s["log_weight_bound"], seed=lq["seed"])
+    # start 0 of the co-design is the sequential design itself: its LQR weights as group means (log), clipped
+    theta = np.log(np.concatenate([np.asarray(seq_lqr["q"]), np.asarray(seq_lqr["r"])]))
+    for j, name in enumerate(problem.weight_names):
+        x_seq[k + j] = np.clip(np.mean(theta[list(WEIGHT_GROUPS[name])]), -s["log_weight_bound"], s["log_weight_bound"])
+    seq_info = problem.info(x_seq)
+    seq = {"rule": "N_g and wing as given (Zhang & Deng's 10:1 gear, Vejdani Table 1 wing); K_s for omega_n at the "
+                   "wingbeat frequency; then LQR weights optimised on that vehicle (flapjax.vehicle.vehicle_lqr)",
+           "objective": seq_info["power_W"], "design": dict(zip(problem.setup.physical, map(float, x_seq[:k]))),
+           "spectral_radius": float(seq_lqr["spectral_radius"]), "lqr_status": seq_lqr["status"],
+           "spectral_radius_grouped_weights": seq_info["spectral_radius"],
+           "design_grouped": dict(zip(problem.variables, map(float, x_seq))),
+           "feasible": bool(seq_lqr["spectral_radius"] <= limits["spectral_radius"]
+                            and all(v <= 1e-9 for n, v in seq_info["exact_margins"].items() if n != "spectral_radius")),
+           "info": seq_info, "evaluations": 1, "wall_s": time.perf_counter() - t0}
+    bar.update(1)
+
+    # ---- co-design
+    res = opt.solve(problem, _options(s), x0=jnp.asarray(x_seq), sensitivities=True)
+    bar.update(1)
+    x_opt = res.x
+    o = _outputs_at(problem, jnp.asarray(x_opt))
+    exact = np.asarray(o["exact"])
+    lim = np.asarray(problem.limits)
+    hover = {"periodicity_residual": float(o["residual"]), "force_error_N": float(o["force_error"]),
+             "frequency_hz": float(1.0 / o["T"]), "u_star": np.asarray(o["u"]).tolist()}
+    constraints = {}
+    for i, name in enumerate(problem.inequality_names):
+        constraints[name] = {"value": float(exact[i]), "limit": float(lim[i]),
+                             "normalised_smooth": res.constraints[name]["value"],
+                             "active": bool(res.constraints[name]["value"] > -1e-3),
+                             "satisfied": bool(exact[i] <= lim[i] * (1 + 1e-6))}
+    for name, e in res.constraints.items():
+        if name.startswith("bound:"):
+            constraints[name] = e
+
+    # ---- derivative-free baseline, same wall time
+    t_ev = time.perf_counter()
+    problem.info(x_opt)
+    per_eval = max(time.perf_counter() - t_ev, 1e-3)
+    budget = int(s["derivative_free_evaluations"]) or max(int(res.wall_s / per_eval), 10)
+    nm = opt.nelder_mead(problem, np.asarray(problem.to_u(jnp.asarray(x_seq)))[None], max_evaluations=budget,
+                         scale=float(res.objective_initial) if np.isfinite(res.objective_initial) else 1.0)
+    dfree = {"objective": nm["objective"], "design": nm["design"], "evaluations": nm["evaluations"], "wall_s": nm["wall_s"],
+             "violation": nm["violation"], "budget_evaluations": budget, "message": nm["message"]}
+    bar.update(1)
+
+    # ---- random starts ("no better start"), in batches of the co-design's start count (its compiled program)
+    rstarts = None
+    if s["random_starts"] > 0:
+        k0 = int(s["starts"])
+        U = np.asarray(opt.start_points(problem, _options(s, starts=s["random_starts"] + 1, seed=s["seed"] + 1,
+                                                          spread=None)))[1:]
+        runs, wall_r, ev_r = [], 0.0, 0
+        for a in range(0, len(U), k0):
+            batch = U[a:a + k0]
+            pad = np.concatenate([batch, np.repeat(batch[-1:], k0 - len(batch), 0)])
+            rr = opt.solve(problem, _options(s), u_starts=pad, sensitivities=False)
+            runs += rr.starts[:len(batch)]
+            wall_r += rr.wall_s
+            ev_r += rr.evaluations
+        best = min([st["objective"] for st in runs if st["feasible"] and st["objective"] is not None], default=None)
+        rstarts = {"starts": runs, "best_feasible": best, "wall_s": wall_r, "evaluations": ev_r,
+                   "best_beats_optimum_by": None if best is None else (res.objective - best) / res.objective}
+    bar.update(1)
+
+    # ---- dP*/d(body mass): central differences of the re-solved optimum (warm re-solves from the optimum)
+    check = None
+    if s["check_sensitivities"] and "body_mass" in res.sensitivities:
+        m0 = float(problem.body_mass)
+        h = 1e-3 * m0
+        U0 = np.repeat(np.asarray(res.u)[None], int(s["starts"]), axis=0)  # the co-design's program shape
+        Fs = []
+        for sign in (1.0, -1.0):
+            pert = dataclasses.replace(problem, body_mass=jnp.asarray(m0 + sign * h))
+            Fs.append(opt.solve(pert, _options(s), u_starts=U0, sensitivities=False).objective)
+        fd = (Fs[0] - Fs[1]) / (2 * h)
+        ad = res.sensitivities["body_mass"]
+        check = {"parameter": "body_mass", "step_kg": h, "autodiff_W_per_kg": ad, "finite_difference_W_per_kg": fd,
+                 "rel_error": abs(fd - ad) / max(abs(ad), 1e-300), "W_per_gram": ad * 1e-3,
+                 "method": "central difference of warm re-solves (the same solver options, start at the optimum)"}
+    bar.update(1)
+    bar.close()
+
+    info_opt = res.info
+    ok_exact = all(e["satisfied"] for n, e in constraints.items() if not n.startswith("bound:"))
+    status = res.status if res.status != "ok" else ("ok" if ok_exact and hover["periodicity_residual"] <= 1e-9
+                                                    else "infeasible")
+    saved = (seq["objective"] - res.objective) / seq["objective"]
+    wall = time.perf_counter() - t_all
+    summary = {
+        "problem": {"kind": "vehicle", "drive": "direct", "objective": "min_power", "frequency_hz": f0,
+                    "variables": {v: [float(problem.lower[j]), float(problem.upper[j])] for j, v in enumerate(problem.variables)},
+                    "limits": limits, "steps": steps, "blade_elements": int(s["blade_elements"]),
+                    "samples": int(s["samples"]), "starts": int(s["starts"]), "quick": bool(c["design"]["quick"]),
+                    "solver": {"inner_solver": "lbfgs", "outer": int(s["outer"]), "inner": int(s["inner"]), "polish": False}},
+        "objective": {"name": "min_power", "unit": "W", "initial": res.objective_initial, "optimum": res.objective},
+        "design": res.design, "constraints": constraints, "sensitivities": res.sensitivities,
+        "sensitivity_check": check, "evaluations": res.evaluations, "wall_s": wall, "solve_wall_s": res.wall_s,
+        "compile_s": res.compile_s, "status": status, "optimum": info_opt, "hover": hover,
+        "baseline_sequential": seq, "baseline_derivative_free": dfree, "random_starts": rstarts,
+        "power_saved_vs_sequential": saved,
+        "power_saved_vs_derivative_free": (dfree["objective"] - res.objective) / dfree["objective"],
+        "starts": res.starts,
+    }
+    study = Study(kind="design", title=f"flapjax design (vehicle co-design): {cfg.file}", summary=summary, config=cfg,
+                  status=status)
+    study.readme["summary.json"] = ("co-designed vehicle: objective, design, exact constraints, sensitivities, hover "
+                                    "residual, the sequential and derivative-free baselines, checks, provenance")
+    study.tables["starts.csv"] = {"start": list(range(len(res.starts))),
+                                  "objective": [st["objective"] if st["objective"] is not None else float("nan") for st in res.starts],
+                                  "feasible": [st["feasible"] for st in res.starts], "status": [st["status"] for st in res.starts]}
+    study.readme["starts.csv"] = "one row per start of the co-design: power reached, feasibility, status"
+    study.data.update(problem=problem, result=res, base_cycle=lc)
+    active = [n for n, e in constraints.items() if e.get("active")]
+    study.headline = (f"vehicle co-design: {res.objective:.5g} W (sequential {seq['objective']:.5g} W, {100 * saved:+.2f} %; "
+                      f"derivative-free {dfree['objective']:.5g} W) [{status}]; active: {', '.join(active) or 'none'}")
+    return study
+
+
+run_vehicle_design.takes_out = True
