@@ -60,7 +60,7 @@ def main() -> int:
     check(abs(h["force_error_N"]) <= 1e-6, f"|mean F_z - W| {abs(h['force_error_N']):.1e} N <= 1e-6")
     check(s["status"] == "ok", f"status {s['status']}")
     for name, e in s["constraints"].items():
-        check(bool(e["satisfied"]), f"constraint {name}: {e['value']:.6g} (limit {e['limit']:.6g})")
+        check(bool(e["satisfied"]), f"constraint {name}: {e['value']:.6g} (limit {e['limit']})")
     P, P_seq = s["objective"]["optimum"], s["baseline_sequential"]["objective"]
     check(P <= P_seq * (1 + 1e-12), f"power {P:.6f} W <= sequential {P_seq:.6f} W ({100 * (1 - P / P_seq):.1f} % saved)")
 
