@@ -64,7 +64,7 @@ def main() -> int:
     P, P_seq = s["objective"]["optimum"], s["baseline_sequential"]["objective"]
     check(P <= P_seq * (1 + 1e-12), f"power {P:.6f} W <= sequential {P_seq:.6f} W ({100 * (1 - P / P_seq):.1f} % saved)")
 
-    prob = design.build_vehicle_design(str(cfg))["problem"]
+    prob = study.data["problem"]  # the co-design's own problem (its base cycle is not solved again)
     w = jnp.array([0.3, 0.2, 0.1, 0.05])
 
     @program
