@@ -16,12 +16,22 @@ Shared machinery: :mod:`flapjax.config` (the one loader, units), :mod:`flapjax.o
 flapjax computes in float64: importing it sets ``jax_enable_x64`` (JAX's switch is
 process-wide; every solver here relies on double precision). Subsystems are imported
 on first attribute access, so ``import flapjax`` stays light. It also switches on the
-per-user compilation cache (:mod:`flapjax.compilation`; ``FLAPJAX_NO_CACHE=1`` turns it off).
+per-user compilation cache (:mod:`flapjax.compilation`; ``FLAPJAX_NO_CACHE=1`` turns it off),
+and sets ``EQX_ON_ERROR=nan`` unless it is set: a failed solve inside a program is a NaN that the
+element's status reports, not an exception (below).
 """
 
 import importlib as _importlib
+import os as _os
 
-import jax as _jax
+# Solver trouble is a per-element status, never an exception: equinox's runtime checks (lineax's
+# singular or non-finite solve inside optimistix's implicit derivative, for one) return NaN, which
+# every flapjax status test catches, instead of raising through a host callback, which would also
+# keep the program out of the compilation cache (host callbacks cannot be serialised). Set
+# EQX_ON_ERROR before importing flapjax (or equinox) to choose otherwise.
+_os.environ.setdefault("EQX_ON_ERROR", "nan")
+
+import jax as _jax  # noqa: E402
 
 _jax.config.update("jax_enable_x64", True)
 

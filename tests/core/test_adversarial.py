@@ -160,3 +160,21 @@ def test_every_command_has_allow_failures_quiet_and_verbose():
     for cmd in ("bench", "config show"):
         a = p.parse_args([*cmd.split(), "--verbose"])
         assert a.verbose
+
+
+def test_failed_solve_inside_a_program_is_nan_not_an_exception():
+    """``import flapjax`` sets EQX_ON_ERROR=nan: lineax's non-finite-input check (as inside optimistix's
+    implicit derivative, where it crashed a four-bar co-design) returns NaN for the status tests, and the
+    program holds no host callback, so the compilation cache can store it."""
+    import subprocess
+    import sys
+
+    code = ("import flapjax, jax, jax.numpy as jnp, lineax as lx, os\n"
+            "f = jax.jit(lambda A: lx.linear_solve(lx.MatrixLinearOperator(A), jnp.ones(2)).value)\n"
+            "x = f(jnp.full((2, 2), jnp.nan))\n"
+            "assert not bool(jnp.any(jnp.isfinite(x))), x\n"
+            "assert 'callback' not in f.lower(jnp.eye(2)).as_text()\n"
+            "print(os.environ['EQX_ON_ERROR'])\n")
+    env = {k: v for k, v in __import__("os").environ.items() if k != "EQX_ON_ERROR"}
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
+    assert r.returncode == 0 and r.stdout.strip() == "nan", r.stderr[-2000:]
