@@ -133,6 +133,7 @@ def run_chunked(
     key: str,
     desc: str = "chunks",
     progress: bool = True,
+    previous: bool = False,
 ) -> ChunkedResult:
     """Evaluate ``compute`` over ``n_items`` items in chunks, saving and reusing finished chunks.
 
@@ -145,6 +146,8 @@ def run_chunked(
         key: identity of the run (e.g. a config hash); a folder holding chunks of a
             run with another key, item count or chunk size is refused.
         desc: progress-bar label. progress: show a progress bar (on a terminal only).
+        previous: call ``compute(start, stop, parts)`` with the list of the earlier chunks' arrays
+            (loaded or computed), for runs whose chunks build on earlier ones (continuation).
 
     Returns:
         :class:`ChunkedResult`.
@@ -187,7 +190,8 @@ def run_chunked(
             path = chunk_path(folder, i) if folder is not None else None
             arrays = _load(path, stop - start) if path is not None and saved[i] else None
             if arrays is None:
-                arrays = _check_output(compute(start, stop), stop - start, i)
+                got = compute(start, stop, parts) if previous else compute(start, stop)
+                arrays = _check_output(got, stop - start, i)
                 if path is not None and writer:
                     _save_atomic(path, arrays)
                 computed += 1

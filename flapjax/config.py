@@ -143,6 +143,7 @@ class Field:
     choices: tuple | None = None
     doc: str = ""
     required: bool = False
+    allow_empty: bool = False  # a list: [] is a valid value (e.g. "not a design variable")
 
     def parse(self, value, *, file, key):
         """Check and convert one given value to SI (raises :class:`ConfigError` naming ``file`` and ``key``)."""
@@ -157,6 +158,8 @@ class Field:
                 raise ConfigError(file, key, f"expected true or false, got {value!r}")
             return value
         if self.kind is list:
+            if self.allow_empty and value == []:
+                return []
             if not isinstance(value, list) or not value:
                 raise ConfigError(file, key, f"expected a non-empty list of numbers, got {value!r}")
             return [self._check(to_si(v, self.unit, self.si, file=file, key=key), file, key, v) for v in value]

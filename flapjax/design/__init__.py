@@ -13,7 +13,10 @@ design sweep) -> files.
 - :func:`evaluate_designs`, :func:`expand`, :func:`pareto_mask`: design sweeps.
 - :class:`DesignVariables`, :func:`evaluate`: the original five-variable interface.
 - :class:`VehicleDesignProblem`, :func:`vehicle_design_problem`, :func:`run_vehicle_design`: the
-  motor-driven vehicle's co-design (spring, gear, wing, LQR weights; config kind ``vehicle_design``).
+  motor-driven vehicle's co-design (spring, gear, wing, the four-bar's link ratios, LQR weights;
+  config kind ``vehicle_design``).
+- :func:`sweep_vehicle_designs`, :func:`continuation_order`, :func:`weight_candidates`: the vehicle's
+  design sweep (``[sweep]`` of a ``vehicle_design`` config: hover, power, spectral radius per design).
 """
 
 from ._problem import CONSTRAINTS, OBJECTIVES, DesignProblem
@@ -37,7 +40,8 @@ from ._sweep import evaluate_designs, expand, feasible_mask, pareto_mask
 from ._study import run
 from ._vehicle_design import (FIXED, PHYSICAL, VEHICLE_CONSTRAINTS, WEIGHT_GROUPS, VehicleDesignProblem,
                               expand_weights, sequential_weights, vehicle_design_problem)
-from ._vehicle_config import VEHICLE_DESIGN_SCHEMA, load_vehicle_design_config
+from ._vehicle_config import VEHICLE_DESIGN_SCHEMA, VEHICLE_SWEEP_SCHEMA, load_vehicle_design_config
+from ._vehicle_sweep import SWEEP_OUTPUTS, continuation_order, sweep_vehicle_designs, weight_candidates
 from ._vehicle_study import build_vehicle_design, run_vehicle_design
 
 __all__ = [
@@ -48,5 +52,6 @@ __all__ = [
     "named_sensitivities", "physical_constraints", "sensitivity_keys", "evaluate_designs", "expand", "feasible_mask",
     "pareto_mask", "run", "FIXED", "PHYSICAL", "VEHICLE_CONSTRAINTS", "WEIGHT_GROUPS", "VehicleDesignProblem",
     "expand_weights", "sequential_weights", "vehicle_design_problem", "VEHICLE_DESIGN_SCHEMA",
-    "load_vehicle_design_config", "run_vehicle_design", "build_vehicle_design",
+    "load_vehicle_design_config", "run_vehicle_design", "build_vehicle_design", "VEHICLE_SWEEP_SCHEMA", "SWEEP_OUTPUTS",
+    "continuation_order", "sweep_vehicle_designs", "weight_candidates",
 ]

@@ -30,17 +30,21 @@ from ._vehicle import PARAMETERS, Vehicle, parameter_names
 __all__ = ["DESIGN_SCHEMA", "SWEEP_SCHEMA", "KIND", "DesignConfig", "design_config", "load_design_config",
            "design_config_from_dict", "build_problem", "parameter_value"]
 
-def parameter_value(path: str, value, file, key) -> float:
-    """Convert one config value of a parameter path to SI (bare numbers in the documented unit)."""
-    p = PARAMETERS[path]
-    return to_si(value, p.unit, p.si, file=file, key=key)
+def parameter_value(path: str, value, file, key, units: dict | None = None) -> float:
+    """Convert one config value of a parameter path to SI (bare numbers in the documented unit).
+
+    ``units``: {path: (unit, si)} of another set of paths (default: :data:`~flapjax.design.PARAMETERS`)."""
+    unit, si = units[path] if units is not None else (PARAMETERS[path].unit, PARAMETERS[path].si)
+    return to_si(value, unit, si, file=file, key=key)
 
 
-def _path(section, path, file):
-    if path not in PARAMETERS:
-        near = difflib.get_close_matches(path, list(PARAMETERS), n=1, cutoff=0.5)
-        hint = f"; did you mean {near[0]!r}?" if near else f"; known: {', '.join(PARAMETERS)}"
-        raise ConfigError(file, f"{section}.{path}", f"unknown parameter path{hint}")
+def _path(section, path, file, units=None):
+    known = list(PARAMETERS if units is None else units)
+    if path not in known:
+        near = difflib.get_close_matches(path, known, n=1, cutoff=0.5)
+        hint = f"; did you mean {near[0]!r}?" if near else f"; known: {', '.join(known)}"
+        what = "parameter path" if units is None else "design variable"
+        raise ConfigError(file, f"{section}.{path}", f"unknown {what}{hint}")
     return path
 
 
@@ -52,21 +56,22 @@ def _check_values(path, vals, file, key):
             raise ConfigError(file, key, f"must be positive, got {v:g}")
 
 
-def _pair(path, b, file, key, what=("lower", "upper")):
+def _pair(path, b, file, key, what=("lower", "upper"), units=None):
     if not isinstance(b, list) or len(b) != 2:
         raise ConfigError(file, key, f"expected [{what[0]}, {what[1]}], got {b!r}")
-    lo, hi = (parameter_value(path, v, file, key) for v in b)
+    lo, hi = (parameter_value(path, v, file, key, units) for v in b)
     if not hi > lo:
         raise ConfigError(file, key, f"{what[1]} ({hi:g}) must exceed {what[0]} ({lo:g})")
     return [lo, hi]
 
 
-def _values(path, raw, file, key):
+def _values(path, raw, file, key, units=None):
     if isinstance(raw, dict):
         extra = set(raw) - {"start", "stop", "num", "log"}
         if extra or not {"start", "stop", "num"} <= set(raw):
             raise ConfigError(file, key, "expected a list of values or a table {start, stop, num, log = false}")
-        a, b = parameter_value(path, raw["start"], file, key + ".start"), parameter_value(path, raw["stop"], file, key + ".stop")
+        a = parameter_value(path, raw["start"], file, key + ".start", units)
+        b = parameter_value(path, raw["stop"], file, key + ".stop", units)
         n = raw["num"]
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise ConfigError(file, key + ".num", f"must be a positive integer, got {n!r}")
@@ -77,7 +82,7 @@ def _values(path, raw, file, key):
     elif not isinstance(raw, list) or not raw:
         raise ConfigError(file, key, "expected a non-empty list of values")
     else:
-        vals = [parameter_value(path, v, file, f"{key}[{i}]") for i, v in enumerate(raw)]
+        vals = [parameter_value(path, v, file, f"{key}[{i}]", units) for i, v in enumerate(raw)]
     _check_values(path, vals, file, key)
     return vals
 
@@ -87,22 +92,26 @@ class PathTable(Field):
     """A table of parameter paths (:data:`~flapjax.design.PARAMETERS`), each value in its path's unit.
 
     ``shape``: ``"bounds"`` (path = [lower, upper], positive), ``"range"`` (path = [low, high])
-    or ``"values"`` (path = [v, ...] or {start, stop, num, log}).
+    or ``"values"`` (path = [v, ...] or {start, stop, num, log}). ``units``: ((path, unit, si), ...) of
+    another set of paths (default: :data:`~flapjax.design.PARAMETERS`).
     """
 
     kind: type = dict
     shape: str = "values"
+    units: tuple = ()
 
     def parse(self, value, *, file, key):
         if not isinstance(value, dict):
             raise ConfigError(file, key, "expected a table of path = values")
         out = {}
+        units = {p: (u, si) for p, u, si in self.units} or None
         for path, v in value.items():
-            k = f"{key}.{_path(key, path, file)}"
+            k = f"{key}.{_path(key, path, file, units)}"
             if self.shape == "values":
-                out[path] = _values(path, v, file, k)
+                out[path] = _values(path, v, file, k, units)
             else:
-                out[path] = _pair(path, v, file, k, ("lower", "upper") if self.shape == "bounds" else ("low", "high"))
+                out[path] = _pair(path, v, file, k, ("lower", "upper") if self.shape == "bounds" else ("low", "high"),
+                                  units)
                 if self.shape == "bounds":
                     _check_values(path, out[path], file, k)
         return out

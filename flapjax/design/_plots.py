@@ -8,7 +8,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-__all__ = ["landscape", "sensitivity_bars", "pareto", "sweep_sensitivity"]
+__all__ = ["landscape", "sensitivity_bars", "pareto", "sweep_sensitivity", "vehicle_pareto"]
 
 
 def landscape(grid: dict, result, path) -> None:
@@ -75,6 +75,39 @@ def sweep_sensitivity(paths, el_lift, el_power, ok, path) -> None:
     ax.axvline(0, color="k", lw=0.8)
     ax.set_xlabel("elasticity ∂ln(metric)/∂ln(parameter): median, IQR over designs")
     ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def vehicle_pareto(power, rho, ok, candidates, front, rho_max, path, marks=()) -> None:
+    """Hover power against the closed-loop spectral radius of a vehicle sweep, with its Pareto front.
+
+    Arguments:
+        power, rho: per design [W], [-]. ok: hovering designs; candidates: those within the stroke, voltage
+        and current limits; front: the non-dominated candidates. rho_max: the limit (dashed).
+        marks: ((label, rho, power, style), ...) extra points (the co-design optimum, the sequential design).
+    """
+    fig, ax = plt.subplots(figsize=(6.4, 4.8))
+    ax.scatter(rho[ok & ~candidates], power[ok & ~candidates], s=8, c="0.75", label="hovers, outside the stroke/V/I limits")
+    ax.scatter(rho[candidates], power[candidates], s=10, c="tab:blue", alpha=0.6, label="within the stroke/V/I limits")
+    i = np.flatnonzero(front)
+    i = i[np.argsort(rho[i])]
+    ax.step(rho[i], power[i], where="post", c="tab:red", lw=1.5, label="Pareto front")
+    ax.scatter(rho[i], power[i], s=18, c="tab:red", zorder=3)
+    ax.axvline(rho_max, ls="--", c="k", lw=1, label=f"ρ_max = {rho_max:g}")
+    for label, r, p, style in marks:
+        ax.plot([r], [p], style, ms=12, label=label)
+    ax.set_xlabel("closed-loop per-wingbeat spectral radius ρ (best of the LQR weight candidates)")
+    ax.set_ylabel("hover power, both motors [W]")
+    ax.set_yscale("log")
+    from matplotlib.ticker import FuncFormatter
+
+    lead = lambda v: round(v / 10 ** np.floor(np.log10(v)))  # noqa: E731
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+    ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}" if lead(v) in (2, 3, 5) else ""))
+    ax.set_title(f"vehicle sweep: {int(ok.sum())} hovering designs, {int(front.sum())} on the front")
+    ax.legend(loc="best", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

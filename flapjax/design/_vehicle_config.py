@@ -1,16 +1,18 @@
 """Config kind ``vehicle_design``: a vehicle config (``configs/vehicle_direct.toml`` tables, merged over it)
-plus a ``[design]`` table: the vehicle co-design of :class:`~flapjax.design.VehicleDesignProblem`.
+plus a ``[design]`` table: the vehicle co-design of :class:`~flapjax.design.VehicleDesignProblem`
+(direct drive, or ``drive.kind = "fourbar"`` with the link ratios), and/or a ``[sweep]`` of designs.
 
 ``flapjax design configs/vehicle_design.toml`` detects this kind by its vehicle tables ([motor],
 [gear], [spring], ...) among the design kinds. Bounds are ``[lower, upper]`` in the key's unit;
-a variable left out (or the frequency, by default) stays at the vehicle's value.
+a variable left out or given as ``[]`` (or the frequency, by default) stays at the vehicle's value.
 """
 
 from __future__ import annotations
 
 from ..config import ConfigError, Field, Kind, load
+from ._config import PathTable, _check_sweep
 
-__all__ = ["VEHICLE_DESIGN_SCHEMA", "KIND", "load_vehicle_design_config"]
+__all__ = ["VEHICLE_DESIGN_SCHEMA", "VEHICLE_SWEEP_SCHEMA", "KIND", "load_vehicle_design_config"]
 
 VEHICLE_DESIGN_SCHEMA = {
     "objective": Field(str, "min_power", choices=("min_power",), doc="total electrical hover power of both motors"),
@@ -31,23 +33,50 @@ VEHICLE_DESIGN_SCHEMA = {
     "log_weight_bound": Field(float, 3.0, positive=True, doc="box |log w| <= this for the LQR weight groups"),
     "weights": Field(bool, True, doc="the LQR weight groups are variables (false: identity weights)"),
     "variables": {
-        "spring_stiffness": Field(list, [4.5e-3, 7.5e-3], unit="N*m/rad", positive=True, doc="K_s bounds"),
-        "gear_ratio": Field(list, [8.0, 13.0], positive=True, doc="N_g bounds"),
-        "wing_span": Field(list, [65.0, 85.0], unit="mm", si="m", positive=True, doc="wing span bounds"),
-        "wing_chord": Field(list, [26.0, 34.0], unit="mm", si="m", positive=True, doc="wing chord bounds"),
-        "frequency": Field(list, None, unit="Hz", positive=True, doc="drive frequency bounds (default: given)"),
+        "spring_stiffness": Field(list, [4.5e-3, 7.5e-3], unit="N*m/rad", positive=True, allow_empty=True, doc="K_s bounds"),
+        "gear_ratio": Field(list, [8.0, 13.0], positive=True, allow_empty=True, doc="N_g bounds"),
+        "wing_span": Field(list, [65.0, 85.0], unit="mm", si="m", positive=True, allow_empty=True, doc="wing span bounds"),
+        "wing_chord": Field(list, [26.0, 34.0], unit="mm", si="m", positive=True, allow_empty=True, doc="wing chord bounds"),
+        "frequency": Field(list, None, unit="Hz", positive=True, allow_empty=True, doc="drive frequency bounds (direct drive; default: given)"),
+        "L2_L1": Field(list, None, positive=True, allow_empty=True, doc="four-bar coupler-to-crank ratio bounds (L1 held)"),
+        "L3_L1": Field(list, None, positive=True, allow_empty=True, doc="four-bar rocker-to-crank ratio bounds"),
+        "L4_L1": Field(list, None, positive=True, allow_empty=True, doc="four-bar ground-to-crank ratio bounds"),
     },
     "constraints": {
         "spectral_radius_max": Field(float, 0.8, positive=True, max=1.0, doc="closed-loop per-wingbeat spectral radius"),
         "stroke_max": Field(float, None, unit="deg", si="rad", positive=True, doc="max |phi| (default: stops.angle)"),
         "voltage_max": Field(float, None, unit="V", positive=True, doc="peak |V| (default: motor.voltage_max)"),
         "current_max": Field(float, None, unit="A", positive=True, doc="peak |i| (default: motor.current_max)"),
+        "transmission_angle_min": Field(float, 30.0, unit="deg", si="rad", positive=True, max=89.0,
+                                        doc="four-bar: transmission angle in [mu_min, 180 deg - mu_min]"),
     },
 }
 """The ``[design]`` table of a vehicle co-design."""
 
+_UNITS = (("spring_stiffness", "N*m/rad", None), ("gear_ratio", None, None), ("wing_span", "mm", "m"),
+          ("wing_chord", "mm", "m"), ("frequency", "Hz", None))
+
+VEHICLE_SWEEP_SCHEMA = {
+    "co_design": Field(bool, False, doc="also run the co-design of [design] (false: only the sweep)"),
+    "chunk_size": Field(int, 100, min=1, max=100_000, doc="designs per chunk (one file each, sharded over the devices)"),
+    "newton_steps": Field(int, 5, min=1, max=50, doc="plain Newton steps per design from its warm start (the nearest "
+                                                     "design of an earlier chunk)"),
+    "lqr_candidates": Field(int, 16, min=1, max=4096, doc="LQR weight sets tried per design (identity, the sequential "
+                                                          "design's, seeded random in the log-weight box); the smallest "
+                                                          "spectral radius is reported"),
+    "random_samples": Field(int, 0, min=0, max=10_000_000, doc="random designs drawn from [sweep.random] ranges"),
+    "seed": Field(int, 0, min=0, doc="seed of the random designs and of the LQR weight candidates"),
+    "log_uniform": Field(bool, True, doc="draw the random ranges log-uniformly"),
+    "grid": PathTable(default={}, units=_UNITS, doc="product grid: variable = [values] or {start, stop, num, log} "
+                                                    "([design.variables] names and units)"),
+    "zip": PathTable(default={}, units=_UNITS, doc="one zipped axis of the product: variable = [values]"),
+    "random": PathTable(default={}, shape="range", units=_UNITS, doc="random designs: variable = [low, high]"),
+}
+"""The ``[sweep]`` table of a vehicle design sweep (``designs.csv``: hover power, voltage, rho, feasibility)."""
+
 VARIABLE_NAMES = {"spring_stiffness": "spring.stiffness", "gear_ratio": "gear.ratio", "wing_span": "wing.span",
-                  "wing_chord": "wing.chord", "frequency": "drive.frequency"}
+                  "wing_chord": "wing.chord", "frequency": "drive.frequency", "L2_L1": "fourbar.L2_L1",
+                  "L3_L1": "fourbar.L3_L1", "L4_L1": "fourbar.L4_L1"}
 """[design.variables] key -> :data:`flapjax.design.PHYSICAL` name."""
 
 
@@ -56,6 +85,7 @@ def _schema():
 
     s = vehicle_schema()
     s["design"] = VEHICLE_DESIGN_SCHEMA
+    s["sweep"] = VEHICLE_SWEEP_SCHEMA
     return s
 
 
@@ -63,14 +93,27 @@ def _check(values, file):
     from ..vehicle._config import KIND as VEHICLE
 
     VEHICLE.check(values, file)
-    if values["drive"]["kind"] != "direct":
-        raise ConfigError(file, "drive.kind", "the vehicle co-design is implemented for the direct drive (phase 1)")
-    if values["drive"]["free_frequency"]:
-        raise ConfigError(file, "drive.free_frequency", "the co-design takes the frequency as given or as a "
+    fourbar = values["drive"]["kind"] == "fourbar"
+    if not fourbar and values["drive"]["free_frequency"]:
+        raise ConfigError(file, "drive.free_frequency", "the direct-drive co-design takes the frequency as given or as a "
                           "[design.variables] frequency bound; use false")
     for key, b in values["design"]["variables"].items():
-        if b is not None and (len(b) != 2 or not b[1] > b[0]):
-            raise ConfigError(file, f"design.variables.{key}", f"expected [lower, upper] with upper > lower, got {b}")
+        if b is not None and b != [] and (len(b) != 2 or not b[1] > b[0]):
+            raise ConfigError(file, f"design.variables.{key}", f"expected [lower, upper] with upper > lower "
+                              f"(or [] for not a variable), got {b}")
+        if b and not fourbar and key.startswith("L"):
+            raise ConfigError(file, f"design.variables.{key}", "link ratios are variables of the four-bar drive "
+                              "(drive.kind = 'fourbar')")
+        if b and fourbar and key == "frequency":
+            raise ConfigError(file, "design.variables.frequency", "the four-bar's frequency is a hover unknown "
+                              "(drive.free_frequency); remove the bound")
+    sw = values["sweep"]
+    _check_sweep(sw, file)
+    for table in ("grid", "zip", "random"):
+        for key in sw[table]:
+            if not values["design"]["variables"].get(key):
+                raise ConfigError(file, f"sweep.{table}.{key}", f"give [design.variables] {key} bounds to sweep it "
+                                  "(they set the sweep's box coordinates)")
 
 
 def _prepare(defaults, user, file):
@@ -82,12 +125,12 @@ def _prepare(defaults, user, file):
 def _tables():
     from ..vehicle._config import _TABLES
 
-    return tuple(_TABLES) + ("design",)
+    return tuple(_TABLES) + ("design", "sweep")
 
 
 KIND = Kind("vehicle_design", _schema, defaults=("vejdani2022", "vehicle_direct"),
             tables=("drive", "motor", "gear", "spring", "stops", "fourbar", "waveform", "limit_cycle", "lqr", "recovery",
-                    "output", "design"),
+                    "output", "design", "sweep"),
             check=_check, prepare=_prepare, design=True)
 """The ``vehicle_design`` config kind (``flapjax design`` runs it)."""
 

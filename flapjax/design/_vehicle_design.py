@@ -1,11 +1,12 @@
-"""Vehicle co-design (issue 14, phase 1): spring, gear, wing and LQR weights of the direct-drive vehicle
-in one problem on the optimisation core.
+"""Vehicle co-design (issue 14): spring, gear, wing, link ratios and LQR weights of the motor-driven vehicle
+(direct drive or crank-driven four-bar) in one problem on the optimisation core.
 
 :class:`VehicleDesignProblem` is an :class:`flapjax.optimize.AbstractProblem` over the motor-driven
 vehicle of :mod:`flapjax.vehicle`:
 
 * **Variables** (SI, log-scaled): any of :data:`PHYSICAL` (K_s, N_g, wing span, wing chord, the drive
-  frequency) and the LQR log-weights of :data:`WEIGHT_GROUPS` (diagonal weights on the scaled system of
+  frequency of the direct drive; the four-bar's link ratios L2/L1, L3/L1, L4/L1 with L1 held, its
+  frequency being a hover unknown) and the LQR log-weights of :data:`WEIGHT_GROUPS` (diagonal weights on the scaled system of
   :func:`flapjax.vehicle.vehicle_lqr`, one per state or input group, linear in the box |log w| <= bound).
 * **Wing scaling.** The hover body's wings are slender rods (:class:`flapjax.hover.HoverParams`):
   inertia m_w S^2 / 3 about the stroke axis, blade-element aerodynamics over span S and chord c. A design
@@ -17,7 +18,9 @@ vehicle of :mod:`flapjax.vehicle`:
 * **Constraints** (g <= 0, normalised by their limits, the array field ``limits``):
   ``spectral_radius`` (smooth max of the closed-loop multipliers of the full-state per-wingbeat LQR
   <= rho_max), ``stroke`` (smooth max of |phi| over the cycle <= the stops), ``voltage`` (smooth max of
-  the two motors' peak |V| <= V_max), ``current`` (smooth max of |i| over the cycle <= I_max). The
+  the two motors' peak |V| <= V_max), ``current`` (smooth max of |i| over the cycle <= I_max), and for
+  the four-bar ``transmission`` (the transmission angle in [mu_min, 180 deg - mu_min] over the crank
+  cycle, :func:`flapjax.linkage.transmission_angle_range` in closed form). The
   smooth maxima (log-sum-exp) bound the exact ones from above, so a feasible design is feasible
   exactly; the exact values are in :meth:`VehicleDesignProblem.info` and the spectral radius's in
   ``Evaluation.report``.
@@ -65,7 +68,10 @@ PHYSICAL = {
     "gear.ratio": "gear ratio N_g",
     "wing.span": "wing span S [m] (wing mass scales with S c)",
     "wing.chord": "wing chord c [m]",
-    "drive.frequency": "drive frequency [Hz] (given frequency of the hover solve)",
+    "drive.frequency": "drive frequency [Hz] (given frequency of the hover solve; direct drive)",
+    "fourbar.L2_L1": "four-bar coupler-to-crank ratio L2/L1 (L1 held)",
+    "fourbar.L3_L1": "four-bar rocker-to-crank ratio L3/L1",
+    "fourbar.L4_L1": "four-bar ground-to-crank ratio L4/L1",
 }
 """Physical design variables (name: meaning, SI)."""
 
@@ -83,7 +89,8 @@ FIXED = ("body_mass", "air_density", "resistance", "torque_constant")
 """Fixed physical parameters held as array fields (their sensitivities are reported)."""
 
 VEHICLE_CONSTRAINTS = ("spectral_radius", "stroke", "voltage", "current")
-"""The normalised inequality constraints, in order (limits: rho_max, stop angle [rad], V_max [V], I_max [A])."""
+"""The normalised inequality constraints, in order (limits: rho_max, stop angle [rad], V_max [V], I_max [A]);
+the four-bar adds ``transmission``: max |mu - 90 deg| over the crank cycle <= 90 deg - mu_min [rad]."""
 
 
 def expand_weights(w):
@@ -138,6 +145,13 @@ class _Setup(eqx.Module):
     newton_steps: int = eqx.field(static=True)
     tol: float = eqx.field(static=True)
 
+    @property
+    def fourbar(self) -> bool:
+        """Whether the base vehicle is crank-driven through a four-bar."""
+        from ..vehicle import FourBar
+
+        return isinstance(self.base.value.drive.transmission, FourBar)
+
     def vehicle(self, xp, fixed):
         """The vehicle at a design.
 
@@ -156,6 +170,11 @@ class _Setup(eqx.Module):
         d = eqx.tree_at(lambda t: (t.spring_N_m_rad, t.gear.ratio, t.motor.resistance_ohm, t.motor.torque_constant_N_m_A),
                         d, (two(v.get("spring.stiffness", d.spring_N_m_rad[0])), two(v.get("gear.ratio", d.gear.ratio[0])),
                             two(fixed[2]), two(fixed[3])))
+        if self.fourbar:
+            lk = d.transmission.linkage
+            L = [v.get(f"fourbar.L{i}_L1", getattr(lk, f"L{i}") / lk.L1) * lk.L1 for i in (2, 3, 4)]
+            d = eqx.tree_at(lambda t: (t.transmission.linkage.L2, t.transmission.linkage.L3, t.transmission.linkage.L4),
+                            d, tuple(L))
         b = eqx.tree_at(lambda t: (t.wing_length, t.wing_chord, t.wing_mass, t.body_mass, t.air_density), b,
                         (S, c, b.wing_mass * (S * c) / (S0 * c0), fixed[0], fixed[1]))
         T = 1.0 / v["drive.frequency"] if "drive.frequency" in v else jnp.asarray(self.cycle.value[2], jnp.float64)
@@ -164,7 +183,7 @@ class _Setup(eqx.Module):
 
 def _physics(setup: _Setup, xp, fixed):
     """Re-solved hover cycle and everything the problem needs from it (a dict of arrays)."""
-    from ..vehicle import hover_solution, input_scale, state_scale, trajectory, wingbeat
+    from ..vehicle import crank_shift, hover_solution, input_scale, state_scale, trajectory, wingbeat
 
     p, T = setup.vehicle(xp, fixed)
     y0, u0, _ = setup.cycle.value
@@ -180,7 +199,7 @@ def _physics(setup: _Setup, xp, fixed):
     su = jnp.asarray(input_scale(p))
     ts = jnp.linspace(0.0, 1.0, setup.samples, endpoint=False) * T1
     tr, s2 = trajectory(p, y, u, T1, ts, setup.steps)
-    residual = jnp.max(jnp.abs((y1 - y) / sx))
+    residual = jnp.max(jnp.abs((y1 - y - crank_shift(p)) / sx))
     status = jnp.maximum(jnp.maximum(st, s1), s2)
     status = jnp.where((residual <= 1e-9) | (status != Status.OK), status, jnp.int32(Status.NOT_CONVERGED))
     return dict(power=jnp.sum(I["electrical"]) / T1, force_error=I["force"][2] / T1 - p.body.weight,
@@ -252,11 +271,12 @@ _hover_chain.defjvp(_jvp_rule, symbolic_zeros=True)
 
 
 class VehicleDesignProblem(AbstractProblem):
-    """Minimum hover power of the direct-drive vehicle over spring, gear, wing and LQR weights (module docstring).
+    """Minimum hover power of the vehicle over spring, gear, wing, link ratios and LQR weights (module docstring).
 
     Fields:
         lower, upper: SI bounds of the variables [n] (physical first, then the LQR log-weights).
-        limits: [4] rho_max, stroke stop [rad], V_max [V], I_max [A] (:data:`VEHICLE_CONSTRAINTS`).
+        limits: [4] rho_max, stroke stop [rad], V_max [V], I_max [A] (:data:`VEHICLE_CONSTRAINTS`); the four-bar's
+            [5] adds 90 deg - mu_min [rad].
         body_mass [kg], air_density [kg/m^3], resistance [ohm], torque_constant [N m/A]: fixed parameters.
         setup: base vehicle, base cycle and numerics (static).
         x0: the base design [n] (start 0, static).
@@ -288,7 +308,11 @@ class VehicleDesignProblem(AbstractProblem):
         """Log-spaced boxes for the (positive) physical variables, linear for the log-weights."""
         return (True,) * len(self.setup.physical) + (False,) * len(self.weight_names)
 
-    inequality_names = VEHICLE_CONSTRAINTS
+    @property
+    def inequality_names(self):
+        """:data:`VEHICLE_CONSTRAINTS`, and ``transmission`` for the four-bar."""
+        return VEHICLE_CONSTRAINTS + (("transmission",) if self.setup.fourbar else ())
+
     equality_names = ()
     maximize = False
 
@@ -319,9 +343,17 @@ class VehicleDesignProblem(AbstractProblem):
         lim = self.limits
         vpk = peak_voltage(self.setup.base.value, ph["u"])
         ks = self.peak_sharpness
-        smooth = jnp.stack([rho_s / lim[0], _smax(jnp.abs(ph["phi"]) / lim[1], ks), _smax(vpk / lim[2], ks),
-                            _smax(jnp.abs(ph["current"]) / lim[3], ks)])
-        exact = jnp.stack([rho, jnp.max(jnp.abs(ph["phi"])), jnp.max(vpk), jnp.max(jnp.abs(ph["current"]))])
+        smooth = [rho_s / lim[0], _smax(jnp.abs(ph["phi"]) / lim[1], ks), _smax(vpk / lim[2], ks),
+                  _smax(jnp.abs(ph["current"]) / lim[3], ks)]
+        exact = [rho, jnp.max(jnp.abs(ph["phi"])), jnp.max(vpk), jnp.max(jnp.abs(ph["current"]))]
+        if self.setup.fourbar:  # transmission angle in [mu_min, 180 deg - mu_min] over the crank cycle (closed form)
+            from ..linkage import transmission_angle_range
+
+            mu_lo, mu_hi = transmission_angle_range(self.setup.vehicle(x[:k], self.fixed())[0].drive.transmission.linkage)
+            dev = jnp.stack([jnp.pi / 2 - mu_lo, mu_hi - jnp.pi / 2])
+            smooth.append(_smax(dev / lim[4], ks))
+            exact.append(jnp.max(dev))
+        smooth, exact = jnp.stack(smooth), jnp.stack(exact)
         st = jnp.maximum(ph["status"].astype(jnp.int32), lqr_st.astype(jnp.int32))
         vals = jnp.concatenate([jnp.stack([ph["power"]]), smooth, exact])
         st = jnp.where(jnp.all(jnp.isfinite(vals)), st, jnp.maximum(st, jnp.int32(Status.UNSTABLE)))
@@ -339,12 +371,17 @@ class VehicleDesignProblem(AbstractProblem):
 
         o = jax.tree.map(np.asarray, _outputs_at(self, jnp.asarray(x, jnp.float64)))
         lim = np.asarray(self.limits)
-        return {"power_W": float(o["power"]), "spectral_radius": float(o["exact"][0]),
+        extra = {}
+        if self.setup.fourbar:
+            extra = {"transmission_deviation_deg": float(np.degrees(o["exact"][4])),
+                     "transmission_angle_min_deg": float(90.0 - np.degrees(o["exact"][4]))}
+        return {**extra, "power_W": float(o["power"]), "spectral_radius": float(o["exact"][0]),
                 "spectral_radius_smooth": float(o["rho_smooth"]), "stroke_amplitude_deg": float(np.degrees(o["exact"][1])),
                 "voltage_peak_V": float(o["exact"][2]), "current_peak_A": float(o["exact"][3]),
                 "limits": {"spectral_radius": float(lim[0]), "stroke_deg": float(np.degrees(lim[1])),
-                           "voltage_V": float(lim[2]), "current_A": float(lim[3])},
-                "exact_margins": {n: float(o["exact"][i] / lim[i] - 1.0) for i, n in enumerate(VEHICLE_CONSTRAINTS)},
+                           "voltage_V": float(lim[2]), "current_A": float(lim[3]),
+                           **({"transmission_angle_min_deg": float(90.0 - np.degrees(lim[4]))} if self.setup.fourbar else {})},
+                "exact_margins": {n: float(o["exact"][i] / lim[i] - 1.0) for i, n in enumerate(self.inequality_names)},
                 "periodicity_residual": float(o["residual"]), "force_error_N": float(o["force_error"]),
                 "frequency_hz": float(1.0 / o["T"]), "u_star": o["u"].tolist(), "y_star": o["y"].tolist(),
                 "status": status_names(np.reshape(o["status"], (1,)))[0]}
@@ -373,13 +410,16 @@ def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple = tuple(
     """Build a :class:`VehicleDesignProblem`.
 
     Arguments:
-        p: the base :class:`flapjax.vehicle.VehicleParams` (direct drive, given frequency).
+        p: the base :class:`flapjax.vehicle.VehicleParams` (direct drive at a given frequency, or the four-bar with
+            its frequency solved for).
         cycle: (y* [16], u* [6], T* [s]) of its hovering limit cycle (:func:`flapjax.vehicle.find_vehicle_limit_cycle`).
         variables: {name in :data:`PHYSICAL`: (lower, upper)} (SI; frequency in Hz).
         weights: the LQR weight groups that are variables (keys of :data:`WEIGHT_GROUPS`), each in [-bound, bound].
-        limits: {"spectral_radius", "stroke" [rad], "voltage" [V], "current" [A]}.
+        limits: {"spectral_radius", "stroke" [rad], "voltage" [V], "current" [A]}, and for the four-bar
+            "transmission_min" [rad] (mu_min).
         steps: Tsit5 steps per period; samples: points per cycle for the peaks; newton_steps, tol: the hover Newton.
-        free: the hover solve's free control coordinates (default: the cosine waveform's, frequency given).
+        free: the hover solve's free control coordinates (default: the cosine waveform's at the given frequency,
+            the levels waveform's with the frequency free).
         rho_sharpness, peak_sharpness: smooth-max sharpness.
 
     Returns:
@@ -397,8 +437,14 @@ def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple = tuple(
     y, u, T = (np.asarray(c, np.float64) for c in cycle)
     base = {"spring.stiffness": float(p.drive.spring_N_m_rad[0]), "gear.ratio": float(p.drive.gear.ratio[0]),
             "wing.span": float(p.body.wing_length), "wing.chord": float(p.body.wing_chord), "drive.frequency": 1.0 / float(T)}
+    fourbar = p.waveform == "levels"
+    if fourbar:
+        lk = p.drive.transmission.linkage
+        base.update({f"fourbar.L{i}_L1": float(np.ravel(getattr(lk, f"L{i}") / lk.L1)[0]) for i in (2, 3, 4)})
+    elif any(n.startswith("fourbar.") for n in variables):
+        raise ValueError("the link ratios are variables of the four-bar drive only")
     setup = _Setup(base=_Frozen(p), cycle=_Frozen((y, u, float(T))), physical=physical, steps=int(steps),
-                   samples=int(samples), free=tuple(FREE_DEFAULT["cosine"] if free is None else free),
+                   samples=int(samples), free=tuple(FREE_DEFAULT["levels" if fourbar else "cosine"] if free is None else free),
                    newton_steps=int(newton_steps), tol=float(tol))
     lo = [variables[n][0] for n in physical] + [-weight_bound] * len(weights)
     hi = [variables[n][1] for n in physical] + [weight_bound] * len(weights)
@@ -406,7 +452,8 @@ def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple = tuple(
     f = lambda v: jnp.asarray(v, jnp.float64)  # noqa: E731
     return VehicleDesignProblem(
         lower=f(lo), upper=f(hi),
-        limits=f([limits["spectral_radius"], limits["stroke"], limits["voltage"], limits["current"]]),
+        limits=f([limits["spectral_radius"], limits["stroke"], limits["voltage"], limits["current"]]
+                 + ([np.pi / 2 - limits["transmission_min"]] if fourbar else [])),
         body_mass=f(p.body.body_mass), air_density=f(p.body.air_density),
         resistance=f(p.drive.motor.resistance_ohm[0]), torque_constant=f(p.drive.motor.torque_constant_N_m_A[0]),
         x0=tuple(float(v) for v in x0), setup=setup, weight_names=tuple(weights), rho_sharpness=float(rho_sharpness),

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
@@ -68,7 +69,7 @@ def build_vehicle_design(config=None) -> dict:
         ``limits``, ``frequency_hz`` and ``problem`` (None when the base cycle did not converge).
     """
     from ..config import default_config_path, resolve
-    from ..vehicle import find_vehicle_limit_cycle, vehicle_params_from_config
+    from ..vehicle import find_vehicle_limit_cycle, initial_waveform, vehicle_params_from_config
     from ._vehicle_config import VARIABLE_NAMES
     from ._vehicle_design import WEIGHT_GROUPS, vehicle_design_problem
 
@@ -79,24 +80,127 @@ def build_vehicle_design(config=None) -> dict:
     p = dataclasses.replace(p, body=dataclasses.replace(p.body, n_segments=int(s["blade_elements"])))
     steps = int(s["steps"])
     wf, mo, cons = c["waveform"], c["motor"], c["design"]["constraints"]
+    fourbar = c["drive"]["kind"] == "fourbar"
     limits = dict(spectral_radius=cons["spectral_radius_max"],
                   stroke=cons["stroke_max"] if cons["stroke_max"] is not None else c["stops"]["angle"],
                   voltage=cons["voltage_max"] if cons["voltage_max"] is not None else mo["voltage_max"],
                   current=cons["current_max"] if cons["current_max"] is not None else mo["current_max"])
-    f0 = float(c["drive"]["frequency"])
-    lc = find_vehicle_limit_cycle(p, np.array([wf["amplitude"], wf["bias"], wf["split_cycle"]] * 2), 1.0 / f0, steps=steps,
-                                  settle=int(wf["settle"]), voltage_max=np.inf, samples=int(s["samples"]))
+    if fourbar:
+        limits["transmission_min"] = cons["transmission_angle_min"]
+    u0, T0, free = initial_waveform(p, c)
+    lc = find_vehicle_limit_cycle(p, u0, T0, free=free, steps=steps, settle=int(wf["settle"]), voltage_max=np.inf,
+                                  samples=int(s["samples"]))
+    f0 = float(lc.frequency_hz) if fourbar else float(c["drive"]["frequency"])
     out = dict(config=cfg, settings=s, params=p, cycle=lc, limits=limits, frequency_hz=f0, problem=None)
     if lc.status != 0:
         return out
-    variables = {VARIABLE_NAMES[k]: tuple(v) for k, v in c["design"]["variables"].items() if v is not None}
+    variables = {VARIABLE_NAMES[k]: tuple(v) for k, v in c["design"]["variables"].items() if v}
     weights = tuple(WEIGHT_GROUPS) if s["weights"] else ()
     out["problem"] = vehicle_design_problem(p, (lc.y_star, lc.u_star, lc.period_s), variables=variables, weights=weights,
                                             weight_bound=float(s["log_weight_bound"]), limits=limits, steps=steps,
                                             samples=int(s["samples"]),
                                             newton_steps=int(c["limit_cycle"]["max_iterations"]),
-                                            tol=float(c["limit_cycle"]["tolerance"]))
+                                            tol=float(c["limit_cycle"]["tolerance"]), free=free)
     return out
+
+
+def _sweep_active(c) -> bool:
+    sw = c["sweep"]
+    return bool(sw["grid"] or sw["zip"] or sw["random"])
+
+
+def _run_sweep(cfg, problem, seq_groups, limits, out, marks=()) -> dict:
+    """The ``[sweep]`` designs (:func:`flapjax.design.sweep_vehicle_designs`): tables, figure and summary entry."""
+    from ..chunks import check_folder
+    from ..config import config_hash
+    from ..status import Status, status_names
+    from ._plots import vehicle_pareto
+    from ._sweep import expand, pareto_mask
+    from ._vehicle_config import VARIABLE_NAMES
+    from ._vehicle_sweep import sweep_vehicle_designs, weight_candidates
+
+    c = cfg.values
+    sw = c["sweep"]
+    names = {VARIABLE_NAMES[k]: k for k in VARIABLE_NAMES}
+    physical = problem.setup.physical
+    base = {names[n]: float(problem.x0[j]) for j, n in enumerate(physical)}
+    paths, X = expand(sw, base)
+    XX = np.tile(np.asarray([base[names[n]] for n in physical]), (X.shape[0], 1))
+    for j, key in enumerate(paths):
+        XX[:, physical.index(VARIABLE_NAMES[key])] = X[:, j]
+    cands = weight_candidates(seq_groups, float(c["design"]["log_weight_bound"]), int(sw["lqr_candidates"]), int(sw["seed"]))
+    folder = None if out is None else Path(out) / "chunks"
+    key = config_hash({k: v for k, v in c.items() if k not in ("output",)})
+    if folder is not None:
+        check_folder(folder, key, X.shape[0], int(sw["chunk_size"]))
+    info(f"vehicle sweep: {X.shape[0]} designs over {', '.join(paths)} ({sw['newton_steps']} Newton steps each, "
+         f"{len(cands)} LQR weight candidates, chunks of {sw['chunk_size']})")
+    t0 = time.perf_counter()
+    r = sweep_vehicle_designs(problem, XX, newton_steps=int(sw["newton_steps"]), candidates=cands,
+                              chunk=int(sw["chunk_size"]), folder=folder, key=key)
+    wall = time.perf_counter() - t0
+    ok = r["status"] == Status.OK
+    lim = dict(stroke=np.degrees(limits["stroke"]), voltage=limits["voltage"], current=limits["current"])
+    within = (ok & (r["stroke_amplitude_deg"] <= lim["stroke"] * (1 + 1e-9)) & (r["voltage_peak_V"] <= lim["voltage"])
+              & (r["current_peak_A"] <= lim["current"]))
+    feasible = within & (r["spectral_radius"] <= limits["spectral_radius"])
+    front = pareto_mask(-r["spectral_radius"], r["power_W"], within)
+    cols = {"design": np.arange(X.shape[0])}
+    cols.update({names[n]: XX[:, j] for j, n in enumerate(physical)})
+    cols.update({k: r[k] for k in r if k not in ("status", "chunks", "order", "parent")})
+    cols.update(solve_order=r["order"], warm_start=r["parent"], feasible=feasible, pareto=front,
+                status=status_names(r["status"]))
+    best = int(np.argmin(np.where(feasible, r["power_W"], np.inf))) if feasible.any() else None
+    summary = {"paths": list(paths), "designs": int(X.shape[0]), "wall_s": wall,
+               "status_counts": {s: int(n) for s, n in zip(*np.unique(status_names(r["status"]), return_counts=True))},
+               "hovering": int(ok.sum()), "within_stroke_voltage_current": int(within.sum()),
+               "feasible": int(feasible.sum()), "pareto": int(front.sum()),
+               "best_feasible": None if best is None else {
+                   "power_W": float(r["power_W"][best]), "spectral_radius": float(r["spectral_radius"][best]),
+                   "voltage_peak_V": float(r["voltage_peak_V"][best]),
+                   "design": {names[n]: float(XX[best, j]) for j, n in enumerate(physical)}},
+               "lqr_candidates": {"count": int(len(cands)), "log_weights": cands.tolist(),
+                                  "note": "0: identity, 1: the sequential design's grouped weights, then seeded random"},
+               "newton_steps": int(sw["newton_steps"]), "chunks": dict(r["chunks"], chunk_size=int(sw["chunk_size"]))}
+    figure = lambda path: vehicle_pareto(r["power_W"], r["spectral_radius"], ok, within, front,  # noqa: E731
+                                         float(limits["spectral_radius"]), path, marks)
+    return dict(summary=summary, table=cols, figure=figure, data=dict(r, X=XX, feasible=feasible, pareto=front, within=within))
+
+
+
+def _attach_sweep(study: Study, sweep: dict) -> None:
+    study.summary["sweep"] = sweep["summary"]
+    study.tables["designs.csv"] = sweep["table"]
+    study.readme["designs.csv"] = ("one row per design: its variables (SI), hover power, peak voltage, stroke, peak current, "
+                                   "spectral radius (best LQR candidate, and identity weights), hover residual, force error, "
+                                   "solve order and warm start, feasible, pareto, status")
+    study.figures["pareto.png"] = sweep["figure"]
+    study.readme["pareto.png"] = "hover power against closed-loop spectral radius: every hovering design and the Pareto front"
+    study.readme["chunks/"] = "the sweep's saved chunks (resume an interrupted run with the same --out)"
+    study.data["sweep"] = sweep["data"]
+
+
+def _sweep_study(cfg, problem, seq, sweep, limits, f0, steps, s, wall) -> Study:
+    """The study of a sweep-only run (``[sweep] co_design = false``): the standard keys for a batch of designs."""
+    sm = sweep["summary"]
+    best = sm["best_feasible"]
+    status = "ok" if sm["hovering"] == sm["designs"] else "partial"
+    summary = {"problem": {"kind": "vehicle_sweep", "drive": cfg.values["drive"]["kind"], "frequency_hz": f0, "limits": limits,
+                           "steps": steps, "blade_elements": int(s["blade_elements"]), "samples": int(s["samples"]),
+                           "variables": {v: [float(problem.lower[j]), float(problem.upper[j])]
+                                         for j, v in enumerate(problem.variables)}},
+               "objective": {"name": "min_power", "unit": "W", "best_feasible": None if best is None else best["power_W"]},
+               "design": None if best is None else best["design"], "evaluations": sm["designs"], "wall_s": wall,
+               "status": status, "baseline_sequential": seq}
+    study = Study(kind="design", title=f"flapjax design (vehicle sweep): {cfg.file}", summary=summary, config=cfg,
+                  status=status)
+    study.readme["summary.json"] = "the vehicle sweep: counts, best feasible design, the sequential design, provenance"
+    _attach_sweep(study, sweep)
+    study.data["problem"] = problem
+    study.headline = (f"vehicle sweep: {sm['designs']} designs in {sm['wall_s']:.0f} s, {sm['hovering']} hover, "
+                      f"{sm['feasible']} feasible, {sm['pareto']} on the power-rho front"
+                      + ("" if best is None else f"; best feasible {best['power_W']:.4g} W at rho {best['spectral_radius']:.3f}"))
+    return study
 
 
 def run_vehicle_design(config=None, *, out=None) -> Study:
@@ -105,7 +209,7 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
     Arguments:
         config: a ``vehicle_design`` :class:`~flapjax.config.Config`, a TOML path, or ``None`` (the shipped
             ``configs/vehicle_design.toml``).
-        out: unused (no chunks); accepted for the ``flapjax design`` runner.
+        out: the output folder, where a ``[sweep]`` keeps its resumable chunks (``out/chunks``; ``None``: in memory).
 
     Returns:
         A :class:`~flapjax.study.Study`: summary keys ``problem``, ``objective``, ``design``, ``constraints``,
@@ -156,6 +260,18 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
                             and all(v <= 1e-9 for n, v in seq_info["exact_margins"].items() if n != "spectral_radius")),
            "info": seq_info, "evaluations": 1, "wall_s": time.perf_counter() - t0}
     bar.update(1)
+
+    # ---- [sweep]: many designs of the same model (the co-design too only with sweep.co_design = true)
+    sweep = None
+    if _sweep_active(c):
+        groups = np.zeros(len(WEIGHT_GROUPS))
+        for j, name in enumerate(problem.weight_names):
+            groups[list(WEIGHT_GROUPS).index(name)] = x_seq[k + j]
+        marks = [("sequential design", seq_info["spectral_radius"], seq["objective"], "ks")]
+        if not c["sweep"]["co_design"]:
+            bar.close()
+            sweep = _run_sweep(cfg, problem, groups, limits, out, marks)
+            return _sweep_study(cfg, problem, seq, sweep, limits, f0, steps, s, time.perf_counter() - t_all)
 
     # ---- co-design
     res = opt.solve(problem, _options(s), x0=jnp.asarray(x_seq), sensitivities=True)
@@ -224,6 +340,10 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
     bar.update(1)
     bar.close()
 
+    if sweep is None and _sweep_active(c):
+        marks.append(("co-design optimum", float(exact[0]), float(res.objective), "r*"))
+        sweep = _run_sweep(cfg, problem, groups, limits, out, marks)
+
     info_opt = res.info
     ok_exact = all(e["satisfied"] for n, e in constraints.items() if not n.startswith("bound:"))
     status = res.status if res.status != "ok" else ("ok" if ok_exact and hover["periodicity_residual"] <= 1e-9
@@ -231,7 +351,7 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
     saved = (seq["objective"] - res.objective) / seq["objective"]
     wall = time.perf_counter() - t_all
     summary = {
-        "problem": {"kind": "vehicle", "drive": "direct", "objective": "min_power", "frequency_hz": f0,
+        "problem": {"kind": "vehicle", "drive": c["drive"]["kind"], "objective": "min_power", "frequency_hz": f0,
                     "variables": {v: [float(problem.lower[j]), float(problem.upper[j])] for j, v in enumerate(problem.variables)},
                     "limits": limits, "steps": steps, "blade_elements": int(s["blade_elements"]),
                     "samples": int(s["samples"]), "starts": int(s["starts"]), "quick": bool(c["design"]["quick"]),
@@ -254,6 +374,8 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
                                   "feasible": [st["feasible"] for st in res.starts], "status": [st["status"] for st in res.starts]}
     study.readme["starts.csv"] = "one row per start of the co-design: power reached, feasibility, status"
     study.data.update(problem=problem, result=res, base_cycle=lc)
+    if sweep is not None:
+        _attach_sweep(study, sweep)
     active = [n for n, e in constraints.items() if e.get("active")]
     study.headline = (f"vehicle co-design: {res.objective:.5g} W (sequential {seq['objective']:.5g} W, {100 * saved:+.2f} %; "
                       f"derivative-free {dfree['objective']:.5g} W) [{status}]; active: {', '.join(active) or 'none'}")

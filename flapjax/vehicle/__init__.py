@@ -40,7 +40,7 @@ from ._hover import (CONTROL_NAMES, FREE_DEFAULT, LEVEL_CONTROL_NAMES, NEUTRAL_S
 from ._control import (RECOVERY_PERTURBATIONS, clip_inputs, input_scale, stabilizability, vehicle_closed_loop,
                        vehicle_lqr, vehicle_recovery_metrics)
 from ._config import KIND, load_config, vehicle_params_from_config
-from ._study import README_FILES, STATE_NAMES, run
+from ._study import README_FILES, STATE_NAMES, initial_waveform, run
 
 __all__ = [
     # drive trains
@@ -60,5 +60,5 @@ __all__ = [
     "RECOVERY_PERTURBATIONS", "input_scale", "clip_inputs", "stabilizability", "vehicle_lqr", "vehicle_closed_loop",
     "vehicle_recovery_metrics",
     # config and study
-    "KIND", "load_config", "vehicle_params_from_config", "README_FILES", "STATE_NAMES", "run",
+    "KIND", "load_config", "vehicle_params_from_config", "README_FILES", "STATE_NAMES", "initial_waveform", "run",
 ]

@@ -32,6 +32,25 @@ README_FILES = {
 """What each file of a ``flapjax vehicle`` output folder is (its README.txt)."""
 
 
+def initial_waveform(p, values: dict):
+    """The limit-cycle solve's start from a resolved vehicle config: (u0 [6], T0 [s], free coordinates).
+
+    Cosine waveform (direct drive): ``[waveform]`` amplitude, bias and split-cycle for both motors; levels
+    (four-bar): V_d, V_u = level_mean +- level_split / 2 and the split-cycle. ``free``: :data:`FREE_DEFAULT`'s
+    for the waveform (the period too where ``drive.free_frequency``).
+    """
+    from ._hover import FREE_DEFAULT
+
+    wf, dr = values["waveform"], values["drive"]
+    T0 = 1.0 / dr["frequency"]
+    if p.waveform == "cosine":
+        u0 = np.array([wf["amplitude"], wf["bias"], wf["split_cycle"]] * 2)
+        return u0, T0, FREE_DEFAULT["cosine_free_T" if dr["free_frequency"] else "cosine"]
+    u0 = np.array([wf["level_mean"] + wf["level_split"] / 2, wf["level_mean"] - wf["level_split"] / 2,
+                   wf["split_cycle"]] * 2)
+    return u0, T0, FREE_DEFAULT["levels"]
+
+
 def run(config=None) -> Study:
     """Run the vehicle study.
 
@@ -51,21 +70,14 @@ def run(config=None) -> Study:
     from ._config import vehicle_params_from_config
     from ._control import (RECOVERY_PERTURBATIONS, input_scale, vehicle_closed_loop, vehicle_lqr,
                            vehicle_recovery_metrics)
-    from ._hover import FREE_DEFAULT, find_vehicle_limit_cycle, state_scale, vehicle_floquet
+    from ._hover import find_vehicle_limit_cycle, state_scale, vehicle_floquet
 
     cfg = resolve("vehicle", config)
     c = cfg.values
     p = vehicle_params_from_config(cfg)
     wf, dr, mo = c["waveform"], c["drive"], c["motor"]
     steps = int(wf["steps"])
-    T0 = 1.0 / dr["frequency"]
-    if p.waveform == "cosine":
-        u0 = np.array([wf["amplitude"], wf["bias"], wf["split_cycle"]] * 2)
-        free = FREE_DEFAULT["cosine_free_T" if dr["free_frequency"] else "cosine"]
-    else:
-        u0 = np.array([wf["level_mean"] + wf["level_split"] / 2, wf["level_mean"] - wf["level_split"] / 2,
-                       wf["split_cycle"]] * 2)
-        free = FREE_DEFAULT["levels"]
+    u0, T0, free = initial_waveform(p, c)
     vmax = float(mo["voltage_max"])
     bar = progress(total=5, desc="vehicle", unit="stage")
     t0 = time.perf_counter()

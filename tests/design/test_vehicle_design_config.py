@@ -3,6 +3,7 @@ exit code 2 before anything is computed. The co-design's numerical checks (hover
 power against the sequential design, gradients against central differences) take ~10 min and run in
 ``experiments/vehicle_codesign_checks.py``."""
 
+import numpy as np
 import pytest
 
 from flapjax import design
@@ -19,7 +20,11 @@ def test_shipped_config_resolves_in_si():
 
 @pytest.mark.parametrize("text, key", [
     ("[design.variables]\ngear_ratio = [13.0, 8.0]\n", "design.variables.gear_ratio"),
-    ('[drive]\nkind = "fourbar"\nfree_frequency = true\n[design]\nquick = true\n', "drive.kind"),
+    ('[design.variables]\nL2_L1 = [5.0, 7.0]\n', "design.variables.L2_L1"),  # link ratios on the direct drive
+    ('[drive]\nkind = "fourbar"\nfree_frequency = true\n[design.variables]\nfrequency = [15.0, 25.0]\n',
+     "design.variables.frequency"),
+    ("[design.variables]\nwing_chord = []\n[sweep.grid]\nwing_chord = [28.0, 30.0]\n", "sweep.grid.wing_chord"),
+    ("[sweep.grid]\nwing_spam = [70.0, 75.0]\n", "sweep.grid.wing_spam"),
     ("[design]\nstarts = 0\n", "design.starts"),
 ])
 def test_user_errors_are_one_line(tmp_path, capsys, text, key):
@@ -29,3 +34,34 @@ def test_user_errors_are_one_line(tmp_path, capsys, text, key):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and key in err[0] and "bad.toml" in err[0] and "parameter path" not in err[0], err
     assert not (tmp_path / "out" / "summary.json").exists()
+
+
+def test_sweep_and_fourbar_configs_resolve_in_si():
+    sw = design.load_vehicle_design_config("configs/vehicle_sweep.toml").values["sweep"]
+    assert not sw["co_design"] and sw["chunk_size"] == 100
+    assert len(sw["grid"]["spring_stiffness"]) == len(sw["grid"]["gear_ratio"]) == len(sw["grid"]["wing_span"]) == 10
+    assert sw["grid"]["wing_span"][0] == pytest.approx(0.065, rel=1e-12)  # mm -> m
+    fb = design.load_vehicle_design_config("configs/vehicle_design_fourbar.toml").values
+    assert fb["drive"]["kind"] == "fourbar" and fb["design"]["variables"]["spring_stiffness"] == []
+    assert fb["design"]["constraints"]["transmission_angle_min"] == pytest.approx(np.radians(30.0), rel=1e-12)
+
+
+def test_continuation_order_warm_starts_from_earlier_chunks():
+    rng = np.random.default_rng(1)
+    U = rng.random((57, 3))
+    order, parent = design.continuation_order(U, np.full(3, 0.5), 8)
+    assert sorted(order.tolist()) == list(range(57))
+    pos = np.empty(57, int)
+    pos[order] = np.arange(57)
+    chunk = pos // 8
+    first = order[:8]
+    assert np.all(parent[first] == -1)  # the first chunk starts from the base
+    d_base = np.linalg.norm(U - 0.5, axis=1)
+    assert set(first) == set(np.argsort(d_base)[:8])  # ... and holds the designs nearest to it
+    for i in range(57):
+        j = parent[i]
+        if j >= 0:
+            assert chunk[j] < chunk[i]  # the warm start is solved before
+            earlier = np.flatnonzero(chunk < chunk[i])
+            best = np.min(np.linalg.norm(U[earlier] - U[i], axis=1))
+            assert np.linalg.norm(U[j] - U[i]) == pytest.approx(best) and best < d_base[i]  # nearest solved one

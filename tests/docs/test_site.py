@@ -20,7 +20,7 @@ PAGES = {
     "hover": ("hover", None),
     "control": ("control", ("control", "optimiser", "recovery", "basin")),
     "design": ("design", ("design", "sweep")),
-    "vehicle_design": ("vehicle_design", ("design",)),
+    "vehicle_design": ("vehicle_design", ("design", "sweep")),
 }
 
 
