@@ -243,7 +243,17 @@ def _environment() -> str:
         except metadata.PackageNotFoundError:
             versions.append(f"{name}=?")
     return "|".join([h.hexdigest(), *versions, jax.default_backend(), str(jax.device_count()),
-                     str(jax.process_count()), os.environ.get("XLA_FLAGS", "")])
+                     str(jax.process_count()), os.environ.get("XLA_FLAGS", ""),
+                     "EQX_ON_ERROR=" + _equinox_on_error()])
+
+
+def _equinox_on_error() -> str:
+    """equinox's runtime-error mode as read when it was imported (it changes what a traced program holds)."""
+    try:
+        from equinox._config import EQX_ON_ERROR
+    except ImportError:  # pragma: no cover - another equinox layout
+        return os.environ.get("EQX_ON_ERROR", "raise")
+    return str(EQX_ON_ERROR)
 
 
 @functools.cache
