@@ -175,7 +175,7 @@ def sweep_vehicle_designs(problem, X, *, newton_steps: int = 5, candidates=None,
     thetas = np.zeros((1, len(WEIGHT_GROUPS))) if candidates is None else np.asarray(candidates, np.float64)
     fixed = np.asarray(problem.fixed())
     fn = functools.partial(_design, setup, int(newton_steps))
-    cycles = {}  # solve position -> (y, u) of solved designs, for the warm starts of later chunks
+    cycles = {}  # design index -> (y, u) of its cycle (a failed one: its own start), the warm starts of later chunks
     pos = np.empty(n, int)
     pos[order] = np.arange(n)
 

@@ -3,6 +3,7 @@ exit code 2 before anything is computed. The co-design's numerical checks (hover
 power against the sequential design, gradients against central differences) take ~10 min and run in
 ``experiments/vehicle_codesign_checks.py``."""
 
+import jax
 import numpy as np
 import pytest
 
@@ -65,3 +66,28 @@ def test_continuation_order_warm_starts_from_earlier_chunks():
             earlier = np.flatnonzero(chunk < chunk[i])
             best = np.min(np.linalg.norm(U[earlier] - U[i], axis=1))
             assert np.linalg.norm(U[j] - U[i]) == pytest.approx(best) and best < d_base[i]  # nearest solved one
+
+
+def test_fourbar_design_vehicle_has_the_link_ratios():
+    """The four-bar co-design's vehicle at a design: L2, L3, L4 = ratio x L1 on both wings (L1 held), the rest
+    untouched; the closed-form transmission-angle range it is constrained by bounds a dense crank sweep."""
+    import jax.numpy as jnp
+
+    from flapjax import linkage, vehicle
+    from flapjax.design._vehicle_design import _Frozen, _Setup
+
+    p = vehicle.vehicle_params_from_config(vehicle.load_config("configs/vehicle_fourbar.toml"))
+    names = ("gear.ratio", "fourbar.L2_L1", "fourbar.L3_L1", "fourbar.L4_L1")
+    setup = _Setup(base=_Frozen(p), cycle=_Frozen((np.zeros(16), np.zeros(6), 0.05)), physical=names, steps=10,
+                   samples=4, free=(0, 1, 4, 6), newton_steps=1, tol=1e-9)
+    fixed = jnp.asarray([p.body.body_mass, p.body.air_density, p.drive.motor.resistance_ohm[0],
+                         p.drive.motor.torque_constant_N_m_A[0]])
+    q, T = setup.vehicle(jnp.asarray([12.0, 5.5, 1.5, 6.5]), fixed)
+    lk0, lk = p.drive.transmission.linkage, q.drive.transmission.linkage
+    np.testing.assert_allclose(lk.L1, lk0.L1, rtol=0)
+    np.testing.assert_allclose([lk.L2, lk.L3, lk.L4], [5.5 * lk0.L1, 1.5 * lk0.L1, 6.5 * lk0.L1], rtol=1e-15)
+    np.testing.assert_allclose(q.drive.gear.ratio, [12.0, 12.0], rtol=0)
+    assert T == pytest.approx(0.05) and float(q.body.wing_length) == float(p.body.wing_length)
+    lo, hi = linkage.transmission_angle_range(lk)
+    mu = np.asarray(jax.vmap(lambda b: linkage.transmission_angle(lk, b))(jnp.linspace(0, 2 * np.pi, 721)))
+    np.testing.assert_allclose([mu.min(axis=0), mu.max(axis=0)], [lo, hi], atol=1e-4)
