@@ -7,7 +7,8 @@ Public API only. Runs the vehicle sweep of CONFIG (default ``configs/vehicle_swe
 designs, K_s x N_g x span, 10 x 10 x 10) with ``flapjax.design.run_vehicle_design``: every design
 hovers (Newton, continuation from its nearest solved neighbour), and gets its power and the smallest
 closed-loop spectral radius over 16 LQR weight sets. Saves the run (designs.csv, summary.json,
-chunks/ for resuming) in ``--out`` and draws ``vehicle_pareto.png``: every hovering design, those
+chunks/ for resuming) in ``--out`` unless a finished run is there (then only its chunks are read, e.g. of
+``flapjax design configs/vehicle_sweep.toml --out DIR``) and draws ``vehicle_pareto.png``: every hovering design, those
 within the stroke, voltage and current limits, the front of (power, rho) among them, the sequential
 design and, with ``--codesign``, the co-design optimum of a finished ``flapjax design
 configs/vehicle_design.toml`` run. Prints the front.
@@ -39,7 +40,8 @@ def main() -> int:
     a = ap.parse_args()
     out = Path(a.out)
     study = design.run_vehicle_design(a.config, out=out)
-    study.save(out, plots=False)
+    if not (out / "summary.json").exists():  # a finished run in --out (its chunks reused) is left as it is
+        study.save(out)
     sw = study.data["sweep"]
     seq = study.summary["baseline_sequential"]
     marks = [("sequential design", seq["spectral_radius_grouped_weights"], seq["objective"], "ks")]
