@@ -250,8 +250,11 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
     for j, name in enumerate(problem.weight_names):
         x_seq[k + j] = np.clip(np.mean(theta[list(WEIGHT_GROUPS[name])]), -s["log_weight_bound"], s["log_weight_bound"])
     seq_info = problem.info(x_seq)
-    seq = {"rule": "N_g and wing as given (Zhang & Deng's 10:1 gear, Vejdani Table 1 wing); K_s for omega_n at the "
-                   "wingbeat frequency; then LQR weights optimised on that vehicle (flapjax.vehicle.vehicle_lqr)",
+    rule = ("the configured linkage (flapjax linkage, J_design), N_g and wing as given; then LQR weights optimised on "
+            "that vehicle (flapjax.vehicle.vehicle_lqr)" if problem.setup.fourbar else
+            "N_g and wing as given (Zhang & Deng's 10:1 gear, Vejdani Table 1 wing); K_s for omega_n at the "
+            "wingbeat frequency; then LQR weights optimised on that vehicle (flapjax.vehicle.vehicle_lqr)")
+    seq = {"rule": rule,
            "objective": seq_info["power_W"], "design": dict(zip(problem.setup.physical, map(float, x_seq[:k]))),
            "spectral_radius": float(seq_lqr["spectral_radius"]), "lqr_status": seq_lqr["status"],
            "spectral_radius_grouped_weights": seq_info["spectral_radius"],
