@@ -181,14 +181,11 @@ class _Setup(eqx.Module):
         return dataclasses.replace(p, drive=d, body=b), T
 
 
-def _physics(setup: _Setup, xp, fixed):
-    """Re-solved hover cycle and everything the problem needs from it (a dict of arrays)."""
-    from ..vehicle import crank_shift, hover_solution, input_scale, state_scale, trajectory, wingbeat
-
-    p, T = setup.vehicle(xp, fixed)
-    y0, u0, _ = setup.cycle.value
-    y, u, T1, st = hover_solution(p, jnp.asarray(y0), jnp.asarray(u0), T, free=setup.free, steps=setup.steps,
-                                  rtol=setup.tol, atol=setup.tol, max_steps=setup.newton_steps)
+def _at_cycle(setup: _Setup, p, y, u, T1, st):
+    """Everything the problem and the sweep need at a solved cycle (y, u, T1) of vehicle ``p``: power, force
+    error, periodicity residual, the scaled per-wingbeat Jacobians A, B, the sampled stroke and current, and
+    the status (``st``: the solve's; NOT_CONVERGED where the residual exceeds 1e-9)."""
+    from ..vehicle import crank_shift, input_scale, state_scale, trajectory, wingbeat
 
     def beat(y_, u_):
         y1, I, s = wingbeat(p, y_, u_, T1, steps=setup.steps)
@@ -204,7 +201,19 @@ def _physics(setup: _Setup, xp, fixed):
     status = jnp.where((residual <= 1e-9) | (status != Status.OK), status, jnp.int32(Status.NOT_CONVERGED))
     return dict(power=jnp.sum(I["electrical"]) / T1, force_error=I["force"][2] / T1 - p.body.weight,
                 residual=residual, y=y, u=u, T=T1, A=A * sx[None, :] / sx[:, None], B=B * su[None, :] / sx[:, None],
-                phi=tr["phi"], current=tr["current"], status=status.astype(jnp.float64))
+                phi=tr["phi"], current=tr["current"], status=status)
+
+
+def _physics(setup: _Setup, xp, fixed):
+    """Re-solved hover cycle and everything the problem needs from it (a dict of arrays, :func:`_at_cycle`)."""
+    from ..vehicle import hover_solution
+
+    p, T = setup.vehicle(xp, fixed)
+    y0, u0, _ = setup.cycle.value
+    y, u, T1, st = hover_solution(p, jnp.asarray(y0), jnp.asarray(u0), T, free=setup.free, steps=setup.steps,
+                                  rtol=setup.tol, atol=setup.tol, max_steps=setup.newton_steps)
+    out = _at_cycle(setup, p, y, u, T1, st)
+    return dict(out, status=out["status"].astype(jnp.float64))
 
 
 def _chain_jacobian(setup: _Setup, xp, fixed, live: tuple):

@@ -85,9 +85,9 @@ def weight_candidates(sequential, bound: float, count: int, seed: int = 0):
 
 def _design(setup, newton_steps, fixed, element):
     from ..linalg import gauss_solve
-    from ..vehicle import (controls_to_u, crank_shift, input_scale, peak_voltage, state_scale, trajectory,
-                           u_to_controls, wingbeat)
+    from ..vehicle import controls_to_u, peak_voltage, u_to_controls
     from ..vehicle._hover import _Shooting
+    from ._vehicle_design import _at_cycle
 
     xp, y0, u0 = element
     p, T = setup.vehicle(xp, fixed)
@@ -106,23 +106,12 @@ def _design(setup, newton_steps, fixed, element):
     z = jax.lax.fori_loop(0, newton_steps, step, prob.pack(y0, k0))
     y, k = prob.unpack(z, k0)
     u, T1 = controls_to_u(p, k)
-
-    def beat(y_, u_):
-        y1, I, s = wingbeat(p, y_, u_, T1, steps=setup.steps)
-        return y1, (y1, I, s)
-
-    (A, B), (y1, I, s1) = jax.jacfwd(beat, argnums=(0, 1), has_aux=True)(y, u)
-    sx, su = state_scale(p, T1), jnp.asarray(input_scale(p))
-    A, B = A * sx[None, :] / sx[:, None], B * su[None, :] / sx[:, None]
-    ts = jnp.linspace(0.0, 1.0, setup.samples, endpoint=False) * T1
-    tr, s2 = trajectory(p, y, u, T1, ts, setup.steps)
-    residual = jnp.max(jnp.abs((y1 - y - crank_shift(p)) / sx))
-    st = jnp.maximum(s1, s2).astype(jnp.int32)
-    st = jnp.where((residual <= 1e-9) | (st != Status.OK), st, jnp.int32(Status.NOT_CONVERGED))
-    out = dict(power_W=jnp.sum(I["electrical"]) / T1, voltage_peak_V=jnp.max(peak_voltage(p, u)),
-               stroke_amplitude_deg=jnp.degrees(jnp.max(jnp.abs(tr["phi"]))),
-               current_peak_A=jnp.max(jnp.abs(tr["current"])), periodicity_residual=residual,
-               force_error_N=I["force"][2] / T1 - p.body.weight, frequency_hz=1.0 / T1)
+    c = _at_cycle(setup, p, y, u, T1, jnp.int32(Status.OK))
+    out = dict(power_W=c["power"], voltage_peak_V=jnp.max(peak_voltage(p, u)),
+               stroke_amplitude_deg=jnp.degrees(jnp.max(jnp.abs(c["phi"]))),
+               current_peak_A=jnp.max(jnp.abs(c["current"])), periodicity_residual=c["residual"],
+               force_error_N=c["force_error"], frequency_hz=1.0 / T1)
+    A, B, st = c["A"], c["B"], c["status"].astype(jnp.int32)
     finite = jnp.all(jnp.isfinite(jnp.stack(list(out.values())))) & jnp.all(jnp.isfinite(A)) & jnp.all(jnp.isfinite(B))
     out["status"] = jnp.where(finite, st, jnp.maximum(st, jnp.int32(Status.UNSTABLE)))
     return out, y, u, A, B
