@@ -251,7 +251,7 @@ def polish(problem: AbstractProblem, u, mult, scale, sets, steps: int):
     F = lambda z: _kkt_residual(z, problem, scale, at_lo, at_hi, active)  # noqa: E731
 
     def step(z, _):
-        r, J = F(z), jax.jacfwd(F)(z)
+        J, r = jax.jacfwd(lambda z_: (lambda r_: (r_, r_))(F(z_)), has_aux=True)(z)  # r: the same pass's primal
         JtJ = J.T @ J
         mu = 1e-13 * jnp.trace(JtJ) / JtJ.shape[0]
         z_new = z - gauss_solve(JtJ + mu * jnp.eye(JtJ.shape[0]), J.T @ r)

@@ -108,7 +108,7 @@ def test_sharded_sweep_matches_single_device(tmp_path):
         np.save(r"{out}", np.asarray(r.sim.lift_mean_N))
         """
     ).format(out=tmp_path / "lift.npy")
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    env = dict(os.environ, XLA_FLAGS=os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2")
     subprocess.run([sys.executable, "-c", code], check=True, env=env, timeout=300)
     sharded = np.load(tmp_path / "lift.npy")
     s = jax.tree.map(lambda x: x[:3], table1().systems())

@@ -34,7 +34,9 @@ def _free_port() -> int:
 
 def _env(devices: int, **extra) -> dict:
     env = {k: v for k, v in os.environ.items() if not k.startswith(("FLAPJAX_", "PYTEST_XDIST", "JAX_"))}
-    env.update(JAX_PLATFORMS="cpu", FLAPJAX_NO_CACHE="1", XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}")
+    # -O0 as in the rest of the suite (conftest.py): the three processes compile at once on two cores
+    env.update(JAX_PLATFORMS="cpu", FLAPJAX_NO_CACHE="1",
+               XLA_FLAGS=f"--xla_force_host_platform_device_count={devices} --xla_backend_optimization_level=0")
     env.update(extra)
     return env
 

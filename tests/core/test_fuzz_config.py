@@ -10,6 +10,7 @@ Derandomised, so CI sees the same examples every time.
 """
 
 import contextlib
+import functools
 import io
 import json
 import math
@@ -39,6 +40,7 @@ text = st.text(alphabet=st.characters(blacklist_categories=("Cs", "Cc")), max_si
 scalars = st.one_of(numbers, st.booleans(), st.sampled_from(UNITS), text)
 
 
+@functools.lru_cache(maxsize=None)  # strategies are built once, not at every draw (most of the test's time)
 def values(depth=2):
     if depth == 0:
         return scalars
@@ -126,7 +128,8 @@ def document(doc: dict) -> str:
     return "".join(f"{_key(k)} = {to_toml(v)}\n" for k, v in doc.items())
 
 
-docs = st.sampled_from(sorted(SCHEMAS)).flatmap(lambda c: st.tuples(st.just(c), table_for(SCHEMAS[c])))
+TABLES = {c: table_for(schema) for c, schema in SCHEMAS.items()}
+docs = st.sampled_from(sorted(SCHEMAS)).flatmap(lambda c: st.tuples(st.just(c), TABLES[c]))
 COUNT = {"n": 0, "ok": 0}
 
 

@@ -249,7 +249,7 @@ def test_sharded_design_sweep_matches_single_device(tmp_path):
     from flapjax.actuator import stack
     from flapjax.design import evaluate_designs
 
-    env = dict(os.environ, XLA_FLAGS="--xla_force_host_platform_device_count=2")
+    env = dict(os.environ, XLA_FLAGS=os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=2")
     subprocess.run([sys.executable, "-c", _SHARDED.format(out=tmp_path / "r.npy")], check=True, env=env, timeout=300)
     sharded = np.load(tmp_path / "r.npy")
     cfg = load_design_config()

@@ -116,6 +116,17 @@ def test_hover_cli_happy_path_refuses_finished_out_and_overwrites(tmp_path, caps
     assert abs(s["mean_force_N"][2] - s["weight_N"]) < 1e-6 * s["weight_N"]  # hover: the cycle carries the weight
     assert s["frequency_hz"] == pytest.approx(1.0 / s["period_s"])
     assert len(s["floquet_multipliers"]) == 12 and sum(s["floquet_neutral"]) == 4
+    # the physics of the cycle (n_segments = 4, M = 6 shooting segments): no lateral force, no moment,
+    # mean motor power = mean aerodynamic dissipation > 0 (to the output's quadrature on 6 points per
+    # sub-interval), the four neutral multipliers (x, y, z, yaw) equal 1 with eigenvector generators
+    W = s["weight_N"]
+    assert max(abs(f) for f in s["mean_force_N"][:2]) < 1e-6 * W
+    assert max(abs(m) for m in s["mean_torque_Nm"]) < 1e-6 * W * 0.075
+    assert s["mean_power_W"] > 0 and abs(s["mean_power_W"] + s["mean_aero_power_W"]) < 1e-5 * s["mean_power_W"]
+    lam = np.asarray(s["floquet_multipliers"])[np.asarray(s["floquet_neutral"])]
+    np.testing.assert_allclose(lam[:, 0], 1.0, atol=1e-6)
+    np.testing.assert_allclose(lam[:, 1], 0.0, atol=1e-6)
+    assert s["floquet_neutral_residual"] < 1e-9
     assert s["provenance"]["config"]["aero"]["n_segments"] == 4
     jac = json.loads((out / "jacobians.json").read_text())
     assert np.asarray(jac["dP_dx"]).shape == (12, 12) and np.asarray(jac["dP_du"]).shape == (12, 6)

@@ -1,4 +1,5 @@
-"""Hover: Poincare map against scipy, Jacobians against finite differences, limit cycle."""
+"""Hover: Poincare map against scipy, Jacobians against finite differences. The limit cycle and its
+Floquet multipliers are checked through `flapjax hover` (tests/hover/test_hover_cli.py)."""
 
 import time
 
@@ -14,8 +15,6 @@ from flapjax.hover import (
     HoverParams,
     cycle_means,
     evaluate,
-    find_limit_cycle,
-    floquet,
     poincare_jacobians,
     poincare_map,
     state_scale,
@@ -129,26 +128,4 @@ def test_no_retrace_across_values():
         poincare_map(HoverParams(body_mass=8.8e-3), X_ASYM, U_ASYM)  # new values, same structure
         poincare_map(P, jnp.full(12, 1e-3 * s), jnp.full(6, T0 / 4 * s))  # weakly typed inputs
     assert eqx.debug.get_num_traces(_wingbeat_counted) == n
-
-
-@pytest.mark.slow
-def test_limit_cycle_periodic_and_weight_supported():
-    """Cheap multiple shooting (M = 6); the experiment script runs the full one."""
-    lc = find_limit_cycle(P, np.array([T0, 0.5, 0.5, 0.5, 0.0, 0.0]), k=1)
-    assert lc.status == 0, lc
-    assert lc.periodicity_residual <= 1e-9
-    x, u = jnp.asarray(lc.x_star), jnp.asarray(lc.u_star)
-    cm = cycle_means(P, x, u)
-    W = P.weight
-    assert abs(float(cm["mean_force_N"][2]) - W) / W < 1e-6
-    assert float(jnp.max(jnp.abs(cm["mean_force_N"][:2]))) < 1e-6 * W
-    assert float(jnp.max(jnp.abs(cm["mean_torque_Nm"]))) < 1e-6 * W * P.wing_length
-    # energy balance over a periodic cycle: mean motor power = mean aerodynamic dissipation > 0
-    assert float(cm["mean_power_W"]) > 0
-    assert abs(float(cm["mean_power_W"] + cm["mean_aero_power_W"])) < 1e-6 * float(cm["mean_power_W"])
-    fl = floquet(P, lc.x_star, lc.u_star)
-    lam = fl["multipliers"]
-    assert int(np.sum(fl["neutral"])) == 4
-    np.testing.assert_allclose(lam[fl["neutral"]], 1.0, atol=1e-6)
-    assert fl["neutral_residual"] < 1e-9
 

@@ -252,7 +252,7 @@ def test_study_optimum_baseline_checks_and_cli(tmp_path, capsys):
     the gradient design reaches the README optimum (J_design 0.0221253 at these bounds: it is
     scale-free), no worse than the derivative-free baseline from the same starts; no feasible
     neighbour is better; the envelope sensitivities match central differences of the re-solved
-    optimum; then ``flapjax linkage`` writes its files, refuses a finished --out and overwrites."""
+    optimum; the study writes its files, then ``flapjax linkage`` refuses the finished --out and overwrites."""
     import json
     import time
 
@@ -278,7 +278,7 @@ def test_study_optimum_baseline_checks_and_cli(tmp_path, capsys):
     assert abs(res.sensitivities["upper[1]"]) > 1e-3  # L4/L1 sits at its upper bound
     assert chk["max_rel_error"] < 1e-5, chk
 
-    assert main(["linkage", str(cfg), "--out", str(out)]) == 0
+    study.save(out)  # what `flapjax linkage` writes after its run; the CLI itself runs below (refuse, overwrite)
     s = json.loads((out / "summary.json").read_text())
     for k in ("problem", "objective", "design", "constraints", "sensitivities", "evaluations", "wall_s", "status",
               "J_design", "J_design_initial", "min_transmission_deg", "max_transmission_deg", "grashof", "baseline",

@@ -25,6 +25,7 @@ def direct():
     return p, lc
 
 
+@pytest.mark.slow
 def test_limit_cycle_periodic_and_weight(direct, tmp_path):
     """Periodic to 1e-9 (scaled), mean F_z = weight to 1e-6 W, horizontal force and moments ~ 0, status ok;
     then `flapjax vehicle` with the same cheap settings (the same programs, in this process) writes
@@ -61,6 +62,7 @@ def test_limit_cycle_periodic_and_weight(direct, tmp_path):
         assert {"wingbeats_to_1pct", "max_period_change", "status"} <= set(r_)
 
 
+@pytest.mark.slow
 def test_cannot_hover_status(direct):
     """A voltage limit below the hover waveform's peak gives CANNOT_HOVER with the voltage needed."""
     p, lc = direct
@@ -69,9 +71,12 @@ def test_cannot_hover_status(direct):
     assert lc2.voltage_needed_V == pytest.approx(lc.voltage_needed_V, rel=1e-8) and lc2.voltage_needed_V > 5.0
 
 
-def test_floquet_neutral_and_monodromy(direct):
+@pytest.mark.slow
+def test_floquet_neutral_monodromy_and_closed_loop(direct):
     """The four neutral multipliers (x, y, z, yaw) are 1 to 1e-8 and their generators are eigenvectors;
-    the monodromy matrix equals central differences of the Poincare map."""
+    the monodromy matrix equals central differences of the Poincare map. Then the full-state LQR
+    (identity weights on the scaled system): every multiplier < 1, neutral modes included; (A, B) is
+    stabilisable. One Floquet analysis for both (it is the expensive part)."""
     p, lc = direct
     fl = vh.vehicle_floquet(p, lc.y_star, lc.u_star, lc.period_s, STEPS)
     lam = fl["multipliers"]
@@ -86,13 +91,7 @@ def test_floquet_neutral_and_monodromy(direct):
         fd = (P(lc.y_star + e) - P(lc.y_star - e)) / (2 * h)
         np.testing.assert_allclose(fl["A"][:, j] * sx[j] / sx, fd * sx[j] / sx, atol=1e-6)
 
-
-def test_closed_loop_spectral_radius(direct):
-    """Full-state LQR (identity weights on the scaled system): every multiplier < 1, neutral modes
-    included; (A, B) is stabilisable; the linear closed loop from a small pitch decays."""
-    p, lc = direct
-    fl = vh.vehicle_floquet(p, lc.y_star, lc.u_star, lc.period_s, STEPS)
-    sx, su = np.asarray(vh.state_scale(p, lc.period_s)), vh.input_scale(p)
+    su = vh.input_scale(p)
     L = vh.vehicle_lqr(fl["A"], fl["B"], sx, su, design=False)
     assert L["status"] == "ok" and L["spectral_radius"] < 1.0
     assert L["stabilizability"]["stabilizable"]
