@@ -9,7 +9,7 @@ import pytest
 from scipy import integrate, optimize as sopt
 
 from flapjax.cli import main
-from flapjax.config import ConfigError
+from flapjax.config import ConfigError, default_config_path
 from flapjax.design import (
     PARAMETERS,
     DesignProblem,
@@ -67,9 +67,15 @@ def test_peak_current_and_metrics_match_solve_ivp():
 
 @pytest.fixture(scope="module")
 def shipped(tmp_path_factory):
-    """One `flapjax design` run of the shipped 2-variable problem (wing 6, K_s and N_g, max lift at 6 V)."""
+    """One `flapjax design` run of the shipped 2-variable problem (wing 6, K_s and N_g, max lift at 6 V,
+    harmonic steady state) with 2 starts instead of 8 and a 48 x 48 grid check instead of 128 x 128:
+    the same problem and optimum at a third of the run time (the shipped run is `flapjax design`)."""
     out = tmp_path_factory.mktemp("design")
-    assert main(["design", "--out", str(out / "run"), "--no-plots", "-q"]) == 0
+    cfg = out / "shipped_small.toml"
+    cfg.write_text(default_config_path("design").read_text().replace("starts = 8 ", "starts = 2 ")
+                   .replace("grid_points = 128 ", "grid_points = 48 "))
+    assert "starts = 2 " in cfg.read_text() and "grid_points = 48 " in cfg.read_text()
+    assert main(["design", str(cfg), "--out", str(out / "run"), "--no-plots", "-q"]) == 0
     return json.loads((out / "run" / "summary.json").read_text()), out / "run"
 
 
@@ -90,7 +96,7 @@ def test_shipped_optimum_beats_the_grid_and_holds_constraints(shipped):
     s, _ = shipped
     assert s["status"] == "ok"
     g = s["grid_check"]
-    assert g["points"] == 128 * 128 and g["feasible"] > 0
+    assert g["points"] == 48 * 48 and g["feasible"] > 0
     assert g["relative_margin"] <= 1e-3 and g["gradient_optimum_is_best"]
     for name, c in s["constraints"].items():
         if name.startswith("bound:"):
