@@ -29,7 +29,7 @@ def direct():
 def test_limit_cycle_periodic_and_weight(direct, tmp_path):
     """Periodic to 1e-9 (scaled), mean F_z = weight to 1e-6 W, horizontal force and moments ~ 0, status ok;
     then `flapjax vehicle` with the same cheap settings (the same programs, in this process) writes
-    summary.json with the issue's keys."""
+    summary.json with the issue's keys; a voltage limit below the waveform's peak is CANNOT_HOVER."""
     p, lc = direct
     assert lc.status == 0, lc
     assert lc.periodicity_residual <= 1e-9
@@ -61,11 +61,7 @@ def test_limit_cycle_periodic_and_weight(direct, tmp_path):
     for r_ in s["lqr"]["recovery"]:
         assert {"wingbeats_to_1pct", "max_period_change", "status"} <= set(r_)
 
-
-@pytest.mark.slow
-def test_cannot_hover_status(direct):
-    """A voltage limit below the hover waveform's peak gives CANNOT_HOVER with the voltage needed."""
-    p, lc = direct
+    # a voltage limit below the hover waveform's peak gives CANNOT_HOVER with the voltage needed
     lc2 = vh.find_vehicle_limit_cycle(p, lc.u_star, lc.period_s, steps=STEPS, settle=20, voltage_max=5.0, samples=50)
     assert lc2.status == flapjax.status.Status.CANNOT_HOVER
     assert lc2.voltage_needed_V == pytest.approx(lc.voltage_needed_V, rel=1e-8) and lc2.voltage_needed_V > 5.0
