@@ -158,6 +158,11 @@ def _actuator(values) -> dict:
     return {k: values[k] for k in act.SCHEMA}
 
 
+def sweep_is_active(s: dict) -> bool:
+    """Whether a validated ``[sweep]`` table sweeps anything (a grid, zip or random range)."""
+    return bool(s["grid"] or s["zip"] or s["random"])
+
+
 def _check_sweep(s, file):
     grid, zipped, rnd = s["grid"], s["zip"], s["random"]
     if len({len(v) for v in zipped.values()}) > 1:
@@ -236,7 +241,7 @@ class DesignConfig:
     def sweep(self) -> dict | None:
         """The validated ``[sweep]`` table (SI), or ``None`` when nothing is swept."""
         s = self.config.values["sweep"]
-        return s if (s["grid"] or s["zip"] or s["random"]) else None
+        return s if sweep_is_active(s) else None
 
     @property
     def source(self) -> str:

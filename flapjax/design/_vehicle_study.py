@@ -28,6 +28,7 @@ import numpy as np
 from .. import optimize as opt
 from ..progress import info, progress
 from ..study import Study
+from ._config import sweep_is_active
 
 __all__ = ["run_vehicle_design", "build_vehicle_design", "QUICK"]
 
@@ -104,11 +105,6 @@ def build_vehicle_design(config=None) -> dict:
     return out
 
 
-def _sweep_active(c) -> bool:
-    sw = c["sweep"]
-    return bool(sw["grid"] or sw["zip"] or sw["random"])
-
-
 def _run_sweep(cfg, problem, seq_groups, limits, out, marks=()) -> dict:
     """The ``[sweep]`` designs (:func:`flapjax.design.sweep_vehicle_designs`): tables, figure and summary entry."""
     from ..chunks import check_folder
@@ -165,7 +161,6 @@ def _run_sweep(cfg, problem, seq_groups, limits, out, marks=()) -> dict:
     figure = lambda path: vehicle_pareto(r["power_W"], r["spectral_radius"], ok, within, front,  # noqa: E731
                                          float(limits["spectral_radius"]), path, marks)
     return dict(summary=summary, table=cols, figure=figure, data=dict(r, X=XX, feasible=feasible, pareto=front, within=within))
-
 
 
 def _attach_sweep(study: Study, sweep: dict) -> None:
@@ -266,7 +261,7 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
 
     # ---- [sweep]: many designs of the same model (the co-design too only with sweep.co_design = true)
     sweep = None
-    if _sweep_active(c):
+    if sweep_is_active(c["sweep"]):
         groups = np.zeros(len(WEIGHT_GROUPS))
         for j, name in enumerate(problem.weight_names):
             groups[list(WEIGHT_GROUPS).index(name)] = x_seq[k + j]
@@ -343,7 +338,7 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
     bar.update(1)
     bar.close()
 
-    if sweep is None and _sweep_active(c):
+    if sweep_is_active(c["sweep"]):  # (a sweep-only run returned above)
         marks.append(("co-design optimum", float(exact[0]), float(res.objective), "r*"))
         sweep = _run_sweep(cfg, problem, groups, limits, out, marks)
 
