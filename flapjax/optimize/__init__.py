@@ -13,10 +13,12 @@ Example:
 """
 
 from ._problem import AbstractProblem, Evaluation, stack_problems
-from ._solver import SolverOptions, polish, solve_starts
-from ._solve import Result, objective_scale, reoptimized_value, solve, solve_many, start_points
+from ._solver import SolverOptions, kkt_blocks_central, polish, solve_starts
+from ._solve import (Result, objective_scale, polish_result, reoptimized_value, solve, solve_many, start_points,
+                     with_central_blocks)
 from ._checks import check_sensitivities, grid_check, local_check, nelder_mead, optimality_check
 
 __all__ = ["AbstractProblem", "Evaluation", "SolverOptions", "Result", "solve", "solve_many", "start_points",
-           "objective_scale", "reoptimized_value", "polish", "solve_starts", "stack_problems", "check_sensitivities",
-           "grid_check", "local_check", "nelder_mead", "optimality_check"]
+           "objective_scale", "reoptimized_value", "with_central_blocks", "polish_result", "polish", "kkt_blocks_central",
+           "solve_starts", "stack_problems", "check_sensitivities", "grid_check", "local_check", "nelder_mead",
+           "optimality_check"]

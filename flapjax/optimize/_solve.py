@@ -13,9 +13,10 @@ import numpy as np
 from ..compilation import program, timings
 from ..status import Status, status_names
 from ._problem import AbstractProblem, stack_problems
-from ._solver import SolverOptions, lagrangian, one_start, polish, solve_starts
+from ._solver import SolverOptions, kkt_blocks_central, lagrangian, one_start, polish, refine, scaled, solve_starts
 
-__all__ = ["Result", "solve", "solve_many", "start_points", "objective_scale", "reoptimized_value"]
+__all__ = ["Result", "solve", "solve_many", "start_points", "objective_scale", "reoptimized_value", "with_central_blocks",
+           "polish_result"]
 
 
 @dataclasses.dataclass
@@ -40,6 +41,8 @@ class Result:
         scale: the objective scale.
         sets: the (at_lo, at_hi, active) masks.
         info: the problem's own report at the optimum.
+        kkt_blocks: ``(H, Jc)`` of a central-difference polish (``polish_hessian="central"``),
+            reused by :func:`reoptimized_value`; ``None`` otherwise.
     """
 
     problem: AbstractProblem
@@ -60,6 +63,7 @@ class Result:
     scale: float
     sets: tuple
     info: dict
+    kkt_blocks: tuple | None = None
 
     def summary(self) -> dict:
         """The standard design keys of a summary.json."""
@@ -226,7 +230,8 @@ def _finish(problem, r, u0s, scale, opts, want_sens, wall, compile_s):
                   constraints=_constraints(problem, u, x, np.asarray(r["c"][k]), sets, opts), sensitivities=sens,
                   status=status, verified=bool(r["polished"][k]), starts=starts,
                   evaluations=int(np.sum(r["evaluations"])), wall_s=wall, compile_s=compile_s, scale=scale,
-                  sets=sets, info=problem.info(x))
+                  sets=sets, info=problem.info(x),
+                  kkt_blocks=(np.asarray(r["hessian"][k]), np.asarray(r["constraint_jacobian"][k])) if "hessian" in r else None)
 
 
 @program
@@ -264,18 +269,86 @@ def solve_many(problems: list[AbstractProblem], opts: SolverOptions = SolverOpti
 
 
 @program
-def _polished(problem, u, mult, scale, sets, steps):
-    u2, _, res = polish(problem, u, mult, scale, sets, steps)
+def _polished(problem, u, mult, scale, sets, steps, blocks=None):
+    u2, _, res = polish(problem, u, mult, scale, sets, steps, blocks)
     return problem.evaluate_u(u2).objective, res
+
+
+@program
+def _polish_program(problem, u, mult, scale, opts):
+    blocks = kkt_blocks_central(problem, u, mult, scale, opts.polish_step) if opts.polish_hessian == "central" else None
+    u_p, m_p, res, sets, ok, rounds = refine(problem, u, mult, scale, opts, blocks)
+    f, c, ev = scaled(problem, u_p, scale)
+    out = dict(u=jnp.clip(u_p, 0.0, 1.0), mult=m_p, kkt_residual=res, at_lo=sets[0], at_hi=sets[1], active=sets[2],
+               verified=ok & (ev.status == Status.OK), rounds=rounds, f=f, c=c)
+    if blocks is not None:
+        out.update(hessian=blocks[0], constraint_jacobian=blocks[1])
+    return out
+
+
+def polish_result(problem: AbstractProblem, result: Result, opts: SolverOptions) -> Result:
+    """The KKT polish (the active-set rounds of :func:`~flapjax.optimize.polish`) of a finished result, from
+    its optimum and multipliers.
+
+    For a solve run without the polish (e.g. a model whose evaluations are expensive, polished once
+    at the picked start rather than at every start), with the polish options of ``opts``
+    (``polish_hessian``, ``polish_steps``, ``polish_rounds``, ``kkt_tol``).
+
+    Returns:
+        a verified :class:`Result` (status ``"ok"``, sensitivities at the polished point), or ``result``
+        with ``verified = False`` where no active-set round verifies; ``info["polish"]`` holds the
+        residual, the rounds and the evaluations either way.
+    """
+    n, nc = problem.n, problem.m + problem.p
+    r, wall, compile_s = _timed(_polish_program, problem, jnp.asarray(result.u), jnp.asarray(result.multipliers),
+                                jnp.asarray(result.scale), opts)
+    rounds = int(r["rounds"])
+    evals = (2 * n if "hessian" in r else 0) + rounds * (opts.polish_steps * (1 if "hessian" in r else n + nc + 1) + 5)
+    note = {"kkt_residual": float(r["kkt_residual"]), "rounds": rounds, "evaluations": evals, "wall_s": wall,
+            "compile_s": compile_s, "hessian": opts.polish_hessian}
+    if not bool(r["verified"]):
+        return dataclasses.replace(result, verified=False, wall_s=result.wall_s + wall, compile_s=result.compile_s + compile_s,
+                                   evaluations=result.evaluations + evals, info={**result.info, "polish": note})
+    u, mult = jnp.asarray(r["u"]), jnp.asarray(r["mult"])
+    x = np.asarray(problem.to_x(u))
+    sets = (r["at_lo"], r["at_hi"], r["active"])
+    sign = -1.0 if problem.maximize else 1.0
+    g = _sensitivity_grad(problem, u, mult, jnp.asarray(result.scale))
+    sens = {name: sign * result.scale * d for name, (_, d) in _leaf_entries(problem, g).items()} if result.sensitivities else {}
+    info = problem.info(x)
+    return dataclasses.replace(
+        result, u=np.asarray(u), x=x, design={v: float(x[j]) for j, v in enumerate(problem.variables)},
+        objective=float(sign * result.scale * r["f"]), multipliers=np.asarray(mult),
+        constraints=_constraints(problem, u, x, np.asarray(r["c"]), sets, opts), sensitivities=sens, status="ok",
+        verified=True, evaluations=result.evaluations + evals, wall_s=result.wall_s + wall,
+        compile_s=result.compile_s + compile_s, sets=sets, info={**info, "polish": note},
+        kkt_blocks=(np.asarray(r["hessian"]), np.asarray(r["constraint_jacobian"])) if "hessian" in r else None)
+
+
+@program
+def _central_blocks(problem, u, mult, scale, h):
+    return kkt_blocks_central(problem, u, mult, scale, h)
+
+
+def with_central_blocks(problem: AbstractProblem, result: Result, h: float = 1e-4) -> Result:
+    """``result`` with ``kkt_blocks`` by central differences of the exact gradients at its optimum
+    (:func:`~flapjax.optimize.kkt_blocks_central`, 2n evaluations): :func:`reoptimized_value` then
+    re-solves by chord Newton, which needs first derivatives only (no curvature through the model)."""
+    H, Jc = _central_blocks(problem, jnp.asarray(result.u), jnp.asarray(result.multipliers), jnp.asarray(result.scale),
+                            float(h))
+    return dataclasses.replace(result, kkt_blocks=(np.asarray(H), np.asarray(Jc)))
 
 
 def reoptimized_value(problem: AbstractProblem, result: Result, steps: int = 12):
     """F* of a (perturbed) problem by KKT Newton from ``result``'s optimum and active set.
 
     For a small change of a parameter, limit or bound the active set stays the same and
-    Newton converges to the perturbed KKT point. Returns ``(F*, KKT residual)``.
+    Newton converges to the perturbed KKT point; a result polished with central
+    differences (``result.kkt_blocks``) is re-solved by chord Newton on its blocks.
+    Returns ``(F*, KKT residual)``.
     """
     sets = tuple(jnp.asarray(s) for s in result.sets)
+    blocks = None if result.kkt_blocks is None else tuple(jnp.asarray(b) for b in result.kkt_blocks)
     F, res = _polished(problem, jnp.asarray(result.u), jnp.asarray(result.multipliers), jnp.asarray(result.scale),
-                       sets, steps)
+                       sets, steps, blocks)
     return float(F), float(res)

@@ -11,7 +11,11 @@ Per start (all starts vmapped in one compiled program):
    does not fall fast enough.
 2. **KKT polish**: with the active set read off the AL point, Newton on ∇f̃ + Jᵀμ = 0
    (free variables), c_A = 0, u_B = bound, in active-set rounds; accepted only if it
-   verifies (residual, feasibility, sign of the multipliers).
+   verifies (residual, feasibility, sign of the multipliers). Its Jacobian is either
+   autodiff (forward over reverse, every step) or, for models that give first derivatives
+   only (``polish_hessian="central"``), the Hessian of the Lagrangian and the constraint
+   Jacobian by central differences of the exact gradients, formed once at the AL point
+   (2n evaluations) and held fixed (a chord Newton; Nocedal & Wright Sec. 11.1).
 """
 
 from __future__ import annotations
@@ -26,7 +30,7 @@ from ..linalg import gauss_solve
 from ..status import Status
 from ._problem import AbstractProblem
 
-__all__ = ["SolverOptions", "solve_starts", "polish", "lagrangian", "scaled"]
+__all__ = ["SolverOptions", "solve_starts", "polish", "kkt_blocks_central", "lagrangian", "scaled"]
 
 
 class SolverOptions(eqx.Module):
@@ -50,6 +54,9 @@ class SolverOptions(eqx.Module):
         track_best: return the best feasible iterate (the start included) by
             ``Evaluation.report`` if the polish does not verify.
         polish, polish_steps, polish_rounds: KKT Newton polish.
+        polish_hessian: ``"autodiff"`` (Newton, Jacobian by forward over reverse every step) or
+            ``"central"`` (chord Newton on a Jacobian by central differences of the exact first
+            derivatives, step ``polish_step`` in box coordinates; for models without curvature).
         kkt_tol, feasibility_tol: accepted KKT residual and constraint violation.
     """
 
@@ -74,12 +81,16 @@ class SolverOptions(eqx.Module):
     polish: bool = eqx.field(static=True, default=True)
     polish_steps: int = eqx.field(static=True, default=10)
     polish_rounds: int = eqx.field(static=True, default=4)
+    polish_hessian: str = eqx.field(static=True, default="autodiff")
+    polish_step: float = eqx.field(static=True, default=1e-4)
     kkt_tol: float = eqx.field(static=True, default=1e-9)
     feasibility_tol: float = eqx.field(static=True, default=1e-9)
 
     def __check_init__(self):
         if self.inner_solver not in ("adam", "lbfgs"):
             raise ValueError(f"inner_solver must be 'adam' or 'lbfgs', got {self.inner_solver!r}")
+        if self.polish_hessian not in ("autodiff", "central"):
+            raise ValueError(f"polish_hessian must be 'autodiff' or 'central', got {self.polish_hessian!r}")
 
 
 def scaled(problem: AbstractProblem, u, scale):
@@ -216,42 +227,109 @@ def augmented_lagrangian(problem: AbstractProblem, u0, scale, opts: SolverOption
 # ---------------------------------------------------------------------------- KKT polish
 
 
-def _kkt_residual(z, problem, scale, at_lo, at_hi, active):
+def _first_order(problem, u, mult, scale):
+    """``(∇_u L, c, evaluation)`` at ``(u, mult)`` from one pass of the model."""
+    def lag(v):
+        f, c, ev = scaled(problem, v, scale)
+        return f + jnp.dot(mult, c), (c, ev)
+
+    gl, (c, ev) = jax.grad(lag, has_aux=True)(u)
+    return gl, c, ev
+
+
+def _kkt_parts(z, problem, scale, at_lo, at_hi, active):
+    """The KKT residual at ``z = (u, mult)`` and the ``(∇_u L, c, evaluation)`` it came from."""
     n = problem.n
     u, mult = z[:n], z[n:]
-    gl = jax.grad(lagrangian, argnums=1)(problem, u, mult, scale)
-    _, c, _ = scaled(problem, u, scale)
+    gl, c, ev = _first_order(problem, u, mult, scale)
     r_u = jnp.where(at_lo | at_hi, jnp.where(at_lo, u, u - 1.0), gl)
     r_c = jnp.where(active, c, mult)
-    return jnp.concatenate([r_u, r_c])
+    return jnp.concatenate([r_u, r_c]), (gl, c, ev)
 
 
-def _active_set(problem, u, mult, scale):
-    """Generous first guess of the active set at the AL point (pruned by the rounds)."""
-    gl = jax.grad(lagrangian, argnums=1)(problem, u, mult, scale)
-    _, c, _ = scaled(problem, u, scale)
+def _kkt_residual(z, problem, scale, at_lo, at_hi, active):
+    return _kkt_parts(z, problem, scale, at_lo, at_hi, active)[0]
+
+
+def _active_set(problem, u, mult, scale, H=None):
+    """Generous first guess of the active set at the AL point (pruned by the rounds).
+
+    With a Hessian ``H`` (the chord polish), a bound within 1e-2 is also guessed active where
+    the diagonally scaled gradient step ``u - g / H_jj`` (to the bound where ``H_jj <= 0``)
+    reaches it: the projected-gradient identification of L-BFGS-B's Cauchy point (Byrd et al.
+    1995), for AL points that stop short of a bound (the sine transform slows the approach).
+    """
+    gl, c, _ = _first_order(problem, u, mult, scale)
     at_lo = (u <= 1e-4) & (gl > 0)
     at_hi = (u >= 1 - 1e-4) & (gl < 0)
+    if H is not None:  # within 1e-2 of the bound (an epsilon-active set, Bertsekas 1982)
+        d = jnp.diag(H)
+        uc = u - jnp.where(d > 0, gl / jnp.where(d > 0, d, 1.0), 2.0 * jnp.sign(gl))
+        at_lo |= (uc <= 0) & (gl > 0) & (u <= 1e-2)
+        at_hi |= (uc >= 1) & (gl < 0) & (u >= 1 - 1e-2)
     active = _is_eq(problem) | (mult > 0) | (c > -5e-2)
     return at_lo, at_hi, active
 
 
-def polish(problem: AbstractProblem, u, mult, scale, sets, steps: int):
+def kkt_blocks_central(problem: AbstractProblem, u, mult, scale, h: float):
+    """The KKT Jacobian's blocks by central differences of exact first derivatives.
+
+    For models that give first derivatives but no curvature: ``H = ∂²L/∂u²`` [n, n]
+    (symmetrised) and ``Jc = ∂c/∂u`` [m + p, n] at ``(u, mult)``, from ``2n`` evaluations
+    of ``(∇_u L, c)`` at ``u ± h e_j`` (vmapped; ``h`` in box coordinates).
+
+    Returns:
+        ``(H, Jc)``.
+    """
+    n = problem.n
+    D = h * jnp.eye(n)
+    G, C = jax.vmap(lambda uu: _first_order(problem, uu, mult, scale)[:2])(jnp.concatenate([u[None] + D, u[None] - D]))
+    H = (G[:n] - G[n:]) / (2 * h)
+    Jc = ((C[:n] - C[n:]) / (2 * h)).T
+    return 0.5 * (H + H.T), jnp.reshape(Jc, (problem.m + problem.p, n))
+
+
+def _kkt_matrix(blocks, sets):
+    """The Jacobian of :func:`_kkt_residual` assembled from ``blocks = (H, Jc)`` and the active set."""
+    H, Jc = blocks
+    at_lo, at_hi, active = sets
+    n, nc = H.shape[0], Jc.shape[0]
+    top = jnp.where((at_lo | at_hi)[:, None], jnp.concatenate([jnp.eye(n), jnp.zeros((n, nc))], 1),
+                    jnp.concatenate([H, Jc.T], 1))
+    bot = jnp.where(active[:, None], jnp.concatenate([Jc, jnp.zeros((nc, nc))], 1),
+                    jnp.concatenate([jnp.zeros((nc, n)), jnp.eye(nc)], 1))
+    return jnp.concatenate([top, bot])
+
+
+def polish(problem: AbstractProblem, u, mult, scale, sets, steps: int, blocks=None):
     """Newton on the KKT equations with a fixed active set ``sets = (at_lo, at_hi, active)``.
 
     A regularised Gauss-Newton step (JᵀJ + μI) dz = Jᵀr: the Newton step for a regular
     KKT matrix, a least-squares step along a flat direction. Plain-jnp elimination
-    (:func:`flapjax.linalg.gauss_solve`), no LAPACK inside the vmapped loops.
+    (:func:`flapjax.linalg.gauss_solve`), no LAPACK inside the vmapped loops. J is
+    autodiff at every step, or with ``blocks = (H, Jc)`` (:func:`kkt_blocks_central`)
+    assembled once and held (chord Newton).
 
     Returns:
         ``(u, multipliers, residual)`` (residual = max |KKT residual|).
     """
+    u, mult, res, _ = _polish(problem, u, mult, scale, sets, steps, blocks)
+    return u, mult, res
+
+
+def _polish(problem, u, mult, scale, sets, steps, blocks):
+    """:func:`polish`, and the final ``(∇_u L, c, evaluation)``."""
     at_lo, at_hi, active = sets
     n = problem.n
     F = lambda z: _kkt_residual(z, problem, scale, at_lo, at_hi, active)  # noqa: E731
+    if blocks is None:
+        jac = lambda z: jax.jacfwd(lambda z_: (lambda r_: (r_, r_))(F(z_)), has_aux=True)(z)  # noqa: E731
+    else:
+        J_fixed = _kkt_matrix(blocks, sets)
+        jac = lambda z: (J_fixed, F(z))  # noqa: E731
 
     def step(z, _):
-        J, r = jax.jacfwd(lambda z_: (lambda r_: (r_, r_))(F(z_)), has_aux=True)(z)  # r: the same pass's primal
+        J, r = jac(z)  # r: the same pass's primal
         JtJ = J.T @ J
         mu = 1e-13 * jnp.trace(JtJ) / JtJ.shape[0]
         z_new = z - gauss_solve(JtJ + mu * jnp.eye(JtJ.shape[0]), J.T @ r)
@@ -259,13 +337,13 @@ def polish(problem: AbstractProblem, u, mult, scale, sets, steps: int):
 
     z0 = jnp.concatenate([u, jnp.where(active, mult, 0.0)])
     z, _ = jax.lax.scan(step, z0, None, length=steps)
-    return z[:n], z[n:], jnp.max(jnp.abs(F(z)), initial=0.0)
+    r, parts = _kkt_parts(z, problem, scale, at_lo, at_hi, active)
+    return z[:n], z[n:], jnp.max(jnp.abs(r), initial=0.0), parts
 
 
-def _verify(problem, u, mult, scale, sets, res, opts):
+def _verify(problem, u, mult, sets, res, opts, parts):
     at_lo, at_hi, _ = sets
-    gl = jax.grad(lagrangian, argnums=1)(problem, u, mult, scale)
-    _, c, ev = scaled(problem, u, scale)
+    gl, c, ev = parts
     ok = (res <= opts.kkt_tol) & jnp.all((u >= -1e-12) & (u <= 1 + 1e-12))
     ok &= violation(problem, c) <= opts.feasibility_tol
     ok &= jnp.all(jnp.where(_is_eq(problem), True, mult >= -1e-12))
@@ -273,23 +351,29 @@ def _verify(problem, u, mult, scale, sets, res, opts):
     return ok & (ev.status == Status.OK)
 
 
-def refine(problem, u_al, mult_al, scale, opts: SolverOptions):
+def refine(problem, u_al, mult_al, scale, opts: SolverOptions, blocks=None):
     """Active-set rounds of the KKT polish from the AL point.
 
     A round that does not verify releases inequality constraints with a negative
     multiplier and bounds with a multiplier of the wrong sign, and adds those that the
     segment AL point -> Newton point violates first (a primal active-set step).
-    """
-    sets0 = _active_set(problem, u_al, mult_al, scale)
-    eq = _is_eq(problem)
+    ``blocks``: the fixed Jacobian blocks of a chord polish (:func:`polish`). The rounds stop
+    at the first that verifies.
 
-    def rnd(carry, _):
-        sets, best, done = carry
-        u_p, m_p, res = polish(problem, u_al, mult_al, scale, sets, opts.polish_steps)
-        ok = _verify(problem, u_p, m_p, scale, sets, res, opts) & jnp.all(jnp.isfinite(u_p))
+    Returns:
+        ``(u, multipliers, residual, sets, verified, rounds)``.
+    """
+    sets0 = _active_set(problem, u_al, mult_al, scale, None if blocks is None else blocks[0])
+    eq = _is_eq(problem)
+    segment = 16 if blocks is None else 4  # points of the segment AL point -> Newton point (model evaluations)
+
+    def rnd(carry):
+        sets, best, done, k = carry
+        u_p, m_p, res, parts = _polish(problem, u_al, mult_al, scale, sets, opts.polish_steps, blocks)
+        ok = _verify(problem, u_p, m_p, sets, res, opts, parts) & jnp.all(jnp.isfinite(u_p))
         at_lo, at_hi, active = sets
-        gl = jax.grad(lagrangian, argnums=1)(problem, u_p, m_p, scale)
-        ts = jnp.linspace(0.0, 1.0, 17)[1:]
+        gl = parts[0]
+        ts = jnp.linspace(0.0, 1.0, segment + 1)[1:]
         U = u_al[None] + ts[:, None] * (u_p - u_al)[None]
         C = jax.vmap(lambda uu: scaled(problem, uu, scale)[1])(U)
         bad = jnp.any(jnp.where(eq, False, C > opts.feasibility_tol), axis=1) | jnp.any((U < 0) | (U > 1), axis=1)
@@ -300,22 +384,26 @@ def refine(problem, u_al, mult_al, scale, opts: SolverOptions):
         take = ok & ~done
         best = jax.tree.map(lambda b, c: jnp.where(take, c, b), best, (u_p, m_p, res, *sets))
         sets = jax.tree.map(lambda a, b: jnp.where(done | ok, a, b), sets, new)
-        return (sets, best, done | ok), None
+        return sets, best, done | ok, k + 1
 
     best0 = (u_al, mult_al, jnp.asarray(jnp.inf), *sets0)
-    (_, best, done), _ = jax.lax.scan(rnd, (sets0, best0, jnp.asarray(False)), None, length=opts.polish_rounds)
+    _, best, done, k = jax.lax.while_loop(lambda c: (c[3] < opts.polish_rounds) & ~c[2], rnd,
+                                          (sets0, best0, jnp.asarray(False), jnp.asarray(0)))
     u, mult, res, at_lo, at_hi, active = best
-    return u, mult, res, (at_lo, at_hi, active), done
+    return u, mult, res, (at_lo, at_hi, active), done, k
 
 
 def one_start(problem: AbstractProblem, u0, scale, opts: SolverOptions) -> dict:
     """AL + polish from one start; a dict of arrays (vmappable)."""
     u_al, m_al, _, best, evals = augmented_lagrangian(problem, u0, scale, opts)
     n, nc = problem.n, problem.m + problem.p
+    blocks = None
+    if opts.polish and opts.polish_hessian == "central":
+        blocks = kkt_blocks_central(problem, u_al, m_al, scale, opts.polish_step)
     if opts.polish:
-        u_p, m_p, res, sets, ok = refine(problem, u_al, m_al, scale, opts)
+        u_p, m_p, res, sets, ok, rounds = refine(problem, u_al, m_al, scale, opts, blocks)
     else:
-        u_p, m_p, res, ok = u_al, m_al, jnp.asarray(jnp.inf), jnp.asarray(False)
+        u_p, m_p, res, ok, rounds = u_al, m_al, jnp.asarray(jnp.inf), jnp.asarray(False), jnp.asarray(0)
         sets = (jnp.zeros((n,), bool), jnp.zeros((n,), bool), jnp.zeros((nc,), bool))
     eq = _is_eq(problem)
     u = jnp.where(ok, jnp.clip(u_p, 0.0, 1.0), u_al)
@@ -331,9 +419,15 @@ def one_start(problem: AbstractProblem, u0, scale, opts: SolverOptions) -> dict:
     else:  # no KKT claim: a feasible, finite point is ok
         status = jnp.where(ev.status != Status.OK, ev.status,
                            jnp.where(feasible & jnp.isfinite(f), Status.OK, Status.INFEASIBLE))
-    polish_evals = opts.polish_rounds * (opts.polish_steps * (n + nc + 1) + 2) if opts.polish else 0
-    return dict(u=u, mult=mult, f=f, c=c, report=ev.report, status=status.astype(jnp.int32), kkt_residual=res,
-                polished=ok, at_lo=sets[0], at_hi=sets[1], active=sets[2], evaluations=evals + polish_evals)
+    if blocks is None:  # per round: a Jacobian (n + nc columns) per step, the residual, the segment (16)
+        polish_evals = rounds * (opts.polish_steps * (n + nc + 1) + 17)
+    else:  # 2n for the blocks, then per round: the steps, the residual and the segment (4)
+        polish_evals = 2 * n + rounds * (opts.polish_steps + 5)
+    out = dict(u=u, mult=mult, f=f, c=c, report=ev.report, status=status.astype(jnp.int32), kkt_residual=res,
+               polished=ok, at_lo=sets[0], at_hi=sets[1], active=sets[2], evaluations=evals + polish_evals)
+    if blocks is not None:
+        out.update(hessian=blocks[0], constraint_jacobian=blocks[1])
+    return out
 
 
 @program

@@ -9,7 +9,7 @@ import scipy.optimize
 
 import flapjax  # noqa: F401  (float64)
 from flapjax.optimize import (AbstractProblem, Evaluation, SolverOptions, check_sensitivities, grid_check, local_check,
-                              nelder_mead, solve)
+                              nelder_mead, polish_result, solve)
 from flapjax.status import Status
 
 
@@ -85,6 +85,41 @@ def test_sensitivities_match_central_differences():
     fp = _scipy(eqx.tree_at(lambda q: q.e, p, p.e + h)).fun
     fm = _scipy(eqx.tree_at(lambda q: q.e, p, p.e - h)).fun
     np.testing.assert_allclose(r.sensitivities["e"], (fp - fm) / (2 * h), rtol=1e-4)
+
+
+def test_central_difference_polish_verifies_and_matches_slsqp():
+    """The chord KKT polish (Hessian and constraint Jacobian by central differences of the exact gradients,
+    for models without curvature) reaches SLSQP's optimum and verifies; the sensitivities re-solved on its
+    blocks match central differences, and an independent SLSQP re-solve."""
+    p = _problem(True)
+    r = solve(p, SolverOptions(starts=2, inner_solver="lbfgs", outer=10, inner=60, polish_hessian="central",
+                               polish_steps=12))
+    assert r.status == "ok" and r.verified and r.kkt_blocks is not None
+    H, Jc = r.kkt_blocks
+    assert H.shape == (2, 2) and Jc.shape == (2, 2)
+    ref = _scipy(p)
+    np.testing.assert_allclose(r.x, ref.x, rtol=1e-6, atol=1e-8)
+    chk = check_sensitivities(p, r)
+    assert chk["max_rel_error"] < 1e-5, chk
+    h = 1e-4
+    fp = _scipy(eqx.tree_at(lambda q: q.e, p, p.e + h)).fun
+    fm = _scipy(eqx.tree_at(lambda q: q.e, p, p.e - h)).fun
+    np.testing.assert_allclose(r.sensitivities["e"], (fp - fm) / (2 * h), rtol=1e-4)
+
+
+def test_polish_result_of_an_unpolished_solve():
+    """``polish_result`` polishes a finished AL result once (central differences or autodiff): it verifies
+    and lands on SLSQP's optimum."""
+    p = _problem(True)
+    raw = solve(p, SolverOptions(starts=1, inner_solver="lbfgs", outer=10, inner=60, polish=False))
+    assert not raw.verified and "polish" not in raw.info
+    ref = _scipy(p)
+    for hessian in ("central", "autodiff"):
+        r = polish_result(p, raw, SolverOptions(polish_hessian=hessian, polish_steps=12))
+        assert r.verified and r.status == "ok" and r.info["polish"]["kkt_residual"] <= 1e-9, r.info["polish"]
+        np.testing.assert_allclose(r.x, ref.x, rtol=1e-7, atol=1e-9)
+        assert abs(r.objective - ref.fun) <= 1e-9 * abs(ref.fun)
+        assert (r.kkt_blocks is not None) == (hessian == "central")
 
 
 def test_grid_local_and_nelder_mead_agree():
