@@ -270,10 +270,11 @@ def test_study_optimum_baseline_checks_and_cli(tmp_path, capsys):
     assert base["violation"] <= 1e-6 and J <= base["objective"] * prob.j_ref * (1 + 1e-9)
     chk = study.data["local_check"]
     assert chk["feasible"] > 20 and chk["better"] == 0
-    # sensitivities: the active set read off the AL point (the polish is off)
+    # sensitivities: the active set read off the AL point (the polish is off); the re-solves are chord
+    # Newton on central differences of the exact gradients (the nested root solves carry first derivatives)
     u, mult = np.asarray(res.u), np.asarray(res.multipliers)
     sets = (u <= 1e-9, u >= 1 - 1e-9, np.r_[mult[:prob.m] > 0, np.ones(prob.p, bool)])
-    chk = O.check_sensitivities(prob, dataclasses.replace(res, sets=sets))
+    chk = O.check_sensitivities(prob, O.with_central_blocks(prob, dataclasses.replace(res, sets=sets)))
     assert chk["checked"] == len(res.sensitivities) >= 10
     assert abs(res.sensitivities["upper[1]"]) > 1e-3  # L4/L1 sits at its upper bound
     assert chk["max_rel_error"] < 1e-5, chk
