@@ -11,8 +11,10 @@ against independent things:
   * the problem's gradient (implicit function theorem through the hover Newton, the Jacobians A, B and
     the DARE) equals central differences of re-solved evaluations for a spring, a gear and an LQR-weight
     coordinate (1e-5 relative);
-  * dP*/d(body mass) by the envelope theorem against central differences of the re-solved optimum
-    (1e-4 relative): reported, known to fail without the KKT polish (see the guide page).
+  * whether the optimum is a verified KKT point (only with ``[design] polish = true``, experimental:
+    the chord KKT polish on central differences of the exact gradients), and then dP*/d(body mass) by
+    the envelope theorem against central differences of the optimum re-solved by KKT Newton (1e-4
+    asked): reported.
 
 Takes ~10-15 min on 2 cores (mostly compilation). Exits 1 if a required check fails.
 """
@@ -82,10 +84,10 @@ def main() -> int:
         fd = (float(merit(prob, u0.at[j].add(h))) - float(merit(prob, u0.at[j].add(-h)))) / (2 * h)
         check(abs(g[j] - fd) <= 1e-5 * abs(fd) + 1e-9,
               f"gradient of the merit in {prob.variables[j]}: autodiff {g[j]:.9g}, central difference {fd:.9g}")
+    print(f"info  the optimum is {'a verified KKT point' if s.get('verified') else 'not verified by the polish'}")
     chk = s.get("sensitivity_check")
-    if chk:
-        print(f"info  dP*/d(body mass): envelope vs re-solved optimum, relative error {chk['rel_error']:.2g} "
-              "(1e-4 asked; known open: the re-solves are not polished)")
+    if chk and chk.get("rel_error") is not None:
+        print(f"info  dP*/d(body mass): envelope vs re-solved optimum, relative error {chk['rel_error']:.2g} (1e-4 asked)")
     print(f"{len(fails)} check(s) failed" if fails else "all checks passed")
     return 1 if fails else 0
 

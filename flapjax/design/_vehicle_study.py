@@ -45,9 +45,17 @@ def _settings(d: dict) -> dict:
 
 
 def _options(s, *, starts=None, seed=None, spread="base"):
+    # the starts run without the polish; the picked optimum is polished once (_polish_options)
     return opt.SolverOptions(starts=int(starts or s["starts"]), seed=int(s["seed"] if seed is None else seed),
                              start_spread=s["start_spread"] if spread == "base" else spread, inner_solver="lbfgs",
                              outer=int(s["outer"]), inner=int(s["inner"]), polish=False, track_best=True)
+
+
+def _polish_options(s):
+    # a chord Newton on central differences of the exact gradients (the hover chain gives first derivatives
+    # only): 2n gradient evaluations for the blocks, then polish_steps + 5 per active-set round
+    return opt.SolverOptions(polish=True, polish_hessian="central", polish_steps=int(s["polish_steps"]), polish_rounds=3,
+                             kkt_tol=float(s["kkt_tol"]))
 
 
 def _resonant_spring(p, f_hz):
@@ -273,6 +281,10 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
 
     # ---- co-design
     res = opt.solve(problem, _options(s), x0=jnp.asarray(x_seq), sensitivities=True)
+    if s["polish"]:
+        al = {"objective": res.objective, "design": res.design, "evaluations": res.evaluations, "wall_s": res.wall_s}
+        res = opt.polish_result(problem, res, _polish_options(s))
+        res.info["polish"]["augmented_lagrangian"] = al
     bar.update(1)
     x_opt = res.x
     o = _outputs_at(problem, jnp.asarray(x_opt))
@@ -320,21 +332,27 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
                    "best_beats_optimum_by": None if best is None else (res.objective - best) / res.objective}
     bar.update(1)
 
-    # ---- dP*/d(body mass): central differences of the re-solved optimum (warm re-solves from the optimum)
+    # ---- dP*/d(body mass): central differences of the re-solved optimum
     check = None
     if s["check_sensitivities"] and "body_mass" in res.sensitivities:
         m0 = float(problem.body_mass)
         h = 1e-3 * m0
-        U0 = np.repeat(np.asarray(res.u)[None], int(s["starts"]), axis=0)  # the co-design's program shape
-        Fs = []
-        for sign in (1.0, -1.0):
-            pert = dataclasses.replace(problem, body_mass=jnp.asarray(m0 + sign * h))
-            Fs.append(opt.solve(pert, _options(s), u_starts=U0, sensitivities=False).objective)
-        fd = (Fs[0] - Fs[1]) / (2 * h)
         ad = res.sensitivities["body_mass"]
-        check = {"parameter": "body_mass", "step_kg": h, "autodiff_W_per_kg": ad, "finite_difference_W_per_kg": fd,
-                 "rel_error": abs(fd - ad) / max(abs(ad), 1e-300), "W_per_gram": ad * 1e-3,
-                 "method": "central difference of warm re-solves (the same solver options, start at the optimum)"}
+        if res.verified:  # KKT Newton from the polished optimum, with its active set and blocks
+            Fs, kkt = [], []
+            for sign in (1.0, -1.0):
+                pert = dataclasses.replace(problem, body_mass=jnp.asarray(m0 + sign * h))
+                F, r = opt.reoptimized_value(pert, res, steps=int(s["polish_steps"]))
+                Fs.append(F)
+                kkt.append(r)
+            fd = (Fs[0] - Fs[1]) / (2 * h)
+            check = {"parameter": "body_mass", "step_kg": h, "autodiff_W_per_kg": ad, "finite_difference_W_per_kg": fd,
+                     "rel_error": abs(fd - ad) / max(abs(ad), 1e-300), "W_per_gram": ad * 1e-3, "kkt_residuals": kkt,
+                     "method": "central difference of the re-solved optimum: chord KKT Newton from the polished "
+                               "optimum with its active set (flapjax.optimize.reoptimized_value)"}
+        else:  # an unverified optimum has no active set to re-solve on (full re-solves do not re-converge to 1e-4)
+            check = {"parameter": "body_mass", "autodiff_W_per_kg": ad, "rel_error": None,
+                     "skipped": "the optimum is not a verified KKT point (the polish did not verify)"}
     bar.update(1)
     bar.close()
 
@@ -353,11 +371,14 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
                     "variables": {v: [float(problem.lower[j]), float(problem.upper[j])] for j, v in enumerate(problem.variables)},
                     "limits": limits, "steps": steps, "blade_elements": int(s["blade_elements"]),
                     "samples": int(s["samples"]), "starts": int(s["starts"]), "quick": bool(c["design"]["quick"]),
-                    "solver": {"inner_solver": "lbfgs", "outer": int(s["outer"]), "inner": int(s["inner"]), "polish": False}},
+                    "solver": {"inner_solver": "lbfgs", "outer": int(s["outer"]), "inner": int(s["inner"]),
+                               "polish": ("chord KKT Newton on central differences of the exact gradients, "
+                                          f"{int(s['polish_steps'])} steps per round, KKT tolerance {s['kkt_tol']:g}"
+                                          if s["polish"] else False)}},
         "objective": {"name": "min_power", "unit": "W", "initial": res.objective_initial, "optimum": res.objective},
         "design": res.design, "constraints": constraints, "sensitivities": res.sensitivities,
         "sensitivity_check": check, "evaluations": res.evaluations, "wall_s": wall, "solve_wall_s": res.wall_s,
-        "compile_s": res.compile_s, "status": status, "optimum": info_opt, "hover": hover,
+        "compile_s": res.compile_s, "status": status, "verified": res.verified, "optimum": info_opt, "hover": hover,
         "baseline_sequential": seq, "baseline_derivative_free": dfree, "random_starts": rstarts,
         "power_saved_vs_sequential": saved,
         "power_saved_vs_derivative_free": (dfree["objective"] - res.objective) / dfree["objective"],
