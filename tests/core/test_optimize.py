@@ -74,33 +74,23 @@ def test_matches_slsqp_and_verifies(inner, equality):
         assert c["satisfied"], name
 
 
-def test_sensitivities_match_central_differences():
+@pytest.mark.parametrize("hessian", ["autodiff", "central"])
+def test_sensitivities_match_central_differences(hessian):
+    """Envelope sensitivities against central differences of the optimum re-solved by KKT Newton, and an
+    independent SLSQP re-solve; with ``polish_hessian="central"`` the polish and the re-solves are chord
+    Newton on the Hessian and constraint Jacobian by central differences of the exact gradients (for
+    models without curvature), and still verify at SLSQP's optimum."""
     p = _problem(True)
-    r = solve(p, SolverOptions(starts=4, inner_solver="lbfgs", outer=10, inner=60))
+    r = solve(p, SolverOptions(starts=4 if hessian == "autodiff" else 2, inner_solver="lbfgs", outer=10, inner=60,
+                               polish_hessian=hessian, polish_steps=10 if hessian == "autodiff" else 12))
+    assert r.status == "ok" and r.verified and (r.kkt_blocks is not None) == (hessian == "central")
+    if hessian == "central":
+        assert r.kkt_blocks[0].shape == (2, 2) and r.kkt_blocks[1].shape == (2, 2)
+        np.testing.assert_allclose(r.x, _scipy(p).x, rtol=1e-6, atol=1e-8)
     chk = check_sensitivities(p, r)
     assert chk["checked"] >= 8  # a, b, c, e and the four bounds
     assert chk["max_rel_error"] < 1e-5, chk
     # an independent reference: the re-solved SLSQP optimum for a change of the equality limit e
-    h = 1e-4
-    fp = _scipy(eqx.tree_at(lambda q: q.e, p, p.e + h)).fun
-    fm = _scipy(eqx.tree_at(lambda q: q.e, p, p.e - h)).fun
-    np.testing.assert_allclose(r.sensitivities["e"], (fp - fm) / (2 * h), rtol=1e-4)
-
-
-def test_central_difference_polish_verifies_and_matches_slsqp():
-    """The chord KKT polish (Hessian and constraint Jacobian by central differences of the exact gradients,
-    for models without curvature) reaches SLSQP's optimum and verifies; the sensitivities re-solved on its
-    blocks match central differences, and an independent SLSQP re-solve."""
-    p = _problem(True)
-    r = solve(p, SolverOptions(starts=2, inner_solver="lbfgs", outer=10, inner=60, polish_hessian="central",
-                               polish_steps=12))
-    assert r.status == "ok" and r.verified and r.kkt_blocks is not None
-    H, Jc = r.kkt_blocks
-    assert H.shape == (2, 2) and Jc.shape == (2, 2)
-    ref = _scipy(p)
-    np.testing.assert_allclose(r.x, ref.x, rtol=1e-6, atol=1e-8)
-    chk = check_sensitivities(p, r)
-    assert chk["max_rel_error"] < 1e-5, chk
     h = 1e-4
     fp = _scipy(eqx.tree_at(lambda q: q.e, p, p.e + h)).fun
     fm = _scipy(eqx.tree_at(lambda q: q.e, p, p.e - h)).fun
