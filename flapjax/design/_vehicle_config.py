@@ -31,7 +31,8 @@ VEHICLE_DESIGN_SCHEMA = {
                                          doc="Nelder-Mead evaluation cap (0: the co-design's wall time / evaluation time)"),
     "check_sensitivities": Field(bool, False, doc="central differences of the re-solved optimum for body mass"),
     "polish": Field(bool, False, doc="KKT polish of the optimum: chord Newton on central differences of the exact "
-                                     "gradients (2n gradient evaluations, then a few per round; experimental)"),
+                                     "gradients (2n gradient evaluations, then a few per round; on in the shipped "
+                                     "direct-drive co-design, not yet measured on the four-bar)"),
     "polish_steps": Field(int, 12, min=1, doc="chord Newton steps per active-set round of the polish"),
     "kkt_tol": Field(float, 1e-9, positive=True, doc="KKT residual the polish must reach to verify (scaled units)"),
     "log_weight_bound": Field(float, 3.0, positive=True, doc="box |log w| <= this for the LQR weight groups"),

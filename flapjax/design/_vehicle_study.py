@@ -283,7 +283,9 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
     res = opt.solve(problem, _options(s), x0=jnp.asarray(x_seq), sensitivities=True)
     if s["polish"]:
         al = {"objective": res.objective, "design": res.design, "evaluations": res.evaluations, "wall_s": res.wall_s}
-        res = opt.polish_result(problem, res, _polish_options(s))
+        # from zero multipliers: the blocks then hold the power's curvature, not the differenced curvature
+        # of the sharp smooth maxima (stroke, current), which misled the chord Newton from the AL multipliers
+        res = opt.polish_result(problem, res, _polish_options(s), zero_multipliers=True)
         res.info["polish"]["augmented_lagrangian"] = al
     bar.update(1)
     x_opt = res.x

@@ -286,7 +286,8 @@ def _polish_program(problem, u, mult, scale, opts):
     return out
 
 
-def polish_result(problem: AbstractProblem, result: Result, opts: SolverOptions) -> Result:
+def polish_result(problem: AbstractProblem, result: Result, opts: SolverOptions, *,
+                  zero_multipliers: bool = False) -> Result:
     """The KKT polish (the active-set rounds of :func:`~flapjax.optimize.polish`) of a finished result, from
     its optimum and multipliers.
 
@@ -294,14 +295,18 @@ def polish_result(problem: AbstractProblem, result: Result, opts: SolverOptions)
     at the picked start rather than at every start), with the polish options of ``opts``
     (``polish_hessian``, ``polish_steps``, ``polish_rounds``, ``kkt_tol``).
 
+    ``zero_multipliers``: start from zero multipliers (the Newton solves for them), so that central-difference
+    blocks hold the objective's curvature only: for constraints that are sharp smooth maxima, whose
+    differenced curvature would mislead the chord Newton.
+
     Returns:
         a verified :class:`Result` (status ``"ok"``, sensitivities at the polished point), or ``result``
         with ``verified = False`` where no active-set round verifies; ``info["polish"]`` holds the
         residual, the rounds and the evaluations either way.
     """
     n, nc = problem.n, problem.m + problem.p
-    r, wall, compile_s = _timed(_polish_program, problem, jnp.asarray(result.u), jnp.asarray(result.multipliers),
-                                jnp.asarray(result.scale), opts)
+    mult0 = jnp.zeros_like(jnp.asarray(result.multipliers)) if zero_multipliers else jnp.asarray(result.multipliers)
+    r, wall, compile_s = _timed(_polish_program, problem, jnp.asarray(result.u), mult0, jnp.asarray(result.scale), opts)
     rounds = int(r["rounds"])
     evals = (2 * n if "hessian" in r else 0) + rounds * (opts.polish_steps * (1 if "hessian" in r else n + nc + 1) + 5)
     note = {"kkt_residual": float(r["kkt_residual"]), "rounds": rounds, "evaluations": evals, "wall_s": wall,

@@ -104,8 +104,8 @@ def test_polish_result_of_an_unpolished_solve():
     raw = solve(p, SolverOptions(starts=1, inner_solver="lbfgs", outer=10, inner=60, polish=False))
     assert not raw.verified and "polish" not in raw.info
     ref = _scipy(p)
-    for hessian in ("central", "autodiff"):
-        r = polish_result(p, raw, SolverOptions(polish_hessian=hessian, polish_steps=12))
+    for hessian, zero in (("central", False), ("central", True), ("autodiff", False)):
+        r = polish_result(p, raw, SolverOptions(polish_hessian=hessian, polish_steps=12), zero_multipliers=zero)
         assert r.verified and r.status == "ok" and r.info["polish"]["kkt_residual"] <= 1e-9, r.info["polish"]
         np.testing.assert_allclose(r.x, ref.x, rtol=1e-7, atol=1e-9)
         assert abs(r.objective - ref.fun) <= 1e-9 * abs(ref.fun)
