@@ -11,8 +11,8 @@ against independent things:
   * the problem's gradient (implicit function theorem through the hover Newton, the Jacobians A, B and
     the DARE) equals central differences of re-solved evaluations for a spring, a gear and an LQR-weight
     coordinate (1e-5 relative);
-  * whether the optimum is a verified KKT point (only with ``[design] polish = true``, experimental:
-    the chord KKT polish on central differences of the exact gradients), and then dP*/d(body mass) by
+  * whether the optimum is a verified KKT point (only with ``[design] polish = true``, not measured in
+    quick mode: the chord KKT polish on central differences of the exact gradients), and dP*/d(body mass) by
     the envelope theorem against central differences of the optimum re-solved by KKT Newton (1e-4
     asked): reported.
 

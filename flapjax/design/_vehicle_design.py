@@ -35,11 +35,12 @@ returns J @ dθ: linear, hence reverse-differentiable by transposition; the LQR 
 is plain JAX. The chain and its Jacobian are two compiled programs of their own (kept on disk by
 :mod:`flapjax.compilation`), reached from the traced problem through ``jax.pure_callback`` (starts
 vmapped sequentially): inlined, the solver's programs would hold several copies of them, each minutes
-to compile. Second derivatives are not provided (the Jacobian is held constant), so the optimum is the
-best feasible iterate of the augmented Lagrangian (L-BFGS inner solver); ``[design] polish = true``
-(experimental) polishes it with the core's KKT polish as a chord Newton on the Hessian and constraint
-Jacobian by central differences of these exact gradients (``SolverOptions(polish_hessian="central")``,
-:func:`flapjax.optimize.polish_result`: 2n gradient evaluations, then a few per active-set round).
+to compile. Second derivatives are not provided (the Jacobian is held constant): the solver returns the
+best feasible iterate of the augmented Lagrangian (L-BFGS inner solver), and ``[design] polish = true``
+(on in the shipped config) polishes it with the core's KKT polish as a chord Newton on the Hessian and
+constraint Jacobian by central differences of these exact gradients, from zero multipliers
+(``SolverOptions(polish_hessian="central")``, :func:`flapjax.optimize.polish_result`: 2n gradient
+evaluations, then a few per active-set round).
 
 Status. Each evaluation's status is the Newton's (NOT_CONVERGED, or the integrator's), NOT_CONVERGED
 where the re-solved cycle's periodicity residual exceeds ``residual_tol``, or the DARE's: never a silent
