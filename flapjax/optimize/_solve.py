@@ -13,7 +13,8 @@ import numpy as np
 from ..compilation import program, timings
 from ..status import Status, status_names
 from ._problem import AbstractProblem, stack_problems
-from ._solver import SolverOptions, kkt_blocks_central, lagrangian, one_start, polish, refine, scaled, solve_starts
+from ._solver import (SolverOptions, kkt_blocks_central, lagrangian, one_start, polish, polish_evaluations, refine,
+                      scaled, solve_starts)
 
 __all__ = ["Result", "solve", "solve_many", "start_points", "objective_scale", "reoptimized_value", "with_central_blocks",
            "polish_result"]
@@ -148,6 +149,13 @@ def _sensitivity_grad(problem, u, mult, scale):
     return eqx.filter_grad(lambda p: lagrangian(p, u, mult, scale))(problem)
 
 
+def _sensitivities(problem, u, mult, scale) -> dict:
+    """``{name: dF*/dθ}`` (SI) by the envelope theorem at ``(u, mult)``."""
+    g = _sensitivity_grad(problem, jnp.asarray(u), jnp.asarray(mult), jnp.asarray(scale))
+    sign = -1.0 if problem.maximize else 1.0
+    return {name: sign * scale * d for name, (_, d) in _leaf_entries(problem, g).items()}
+
+
 def _leaf_entries(problem, grads):
     """``{path: (value, dL/dθ)}`` for every scalar of every array leaf of the problem."""
     out = {}
@@ -217,12 +225,8 @@ def _finish(problem, r, u0s, scale, opts, want_sens, wall, compile_s):
     mult = jnp.asarray(r["mult"][k])
     sets = (r["at_lo"][k], r["at_hi"][k], r["active"][k])
     x = np.asarray(problem.to_x(u))
-    sign = -1.0 if problem.maximize else 1.0
     f0 = float(_objective_at(problem, jnp.asarray(u0s[0])))
-    sens = {}
-    if want_sens:
-        g = _sensitivity_grad(problem, u, mult, jnp.asarray(scale))
-        sens = {name: sign * scale * d for name, (_, d) in _leaf_entries(problem, g).items()}
+    sens = _sensitivities(problem, u, mult, scale) if want_sens else {}
     starts = [{"objective": float(F[i]) if np.isfinite(F[i]) else None, "status": status_names(r["status"][i:i + 1])[0],
                "feasible": bool(feasible[i]), "polished": bool(r["polished"][i])} for i in range(len(F))]
     return Result(problem=problem, u=np.asarray(u), x=x, design={v: float(x[j]) for j, v in enumerate(problem.variables)},
@@ -304,11 +308,10 @@ def polish_result(problem: AbstractProblem, result: Result, opts: SolverOptions,
         with ``verified = False`` where no active-set round verifies; ``info["polish"]`` holds the
         residual, the rounds and the evaluations either way.
     """
-    n, nc = problem.n, problem.m + problem.p
     mult0 = jnp.zeros_like(jnp.asarray(result.multipliers)) if zero_multipliers else jnp.asarray(result.multipliers)
     r, wall, compile_s = _timed(_polish_program, problem, jnp.asarray(result.u), mult0, jnp.asarray(result.scale), opts)
     rounds = int(r["rounds"])
-    evals = (2 * n if "hessian" in r else 0) + rounds * (opts.polish_steps * (1 if "hessian" in r else n + nc + 1) + 5)
+    evals = int(polish_evaluations(problem.n, problem.m + problem.p, opts, rounds))
     note = {"kkt_residual": float(r["kkt_residual"]), "rounds": rounds, "evaluations": evals, "wall_s": wall,
             "compile_s": compile_s, "hessian": opts.polish_hessian}
     if not bool(r["verified"]):
@@ -318,8 +321,7 @@ def polish_result(problem: AbstractProblem, result: Result, opts: SolverOptions,
     x = np.asarray(problem.to_x(u))
     sets = (r["at_lo"], r["at_hi"], r["active"])
     sign = -1.0 if problem.maximize else 1.0
-    g = _sensitivity_grad(problem, u, mult, jnp.asarray(result.scale))
-    sens = {name: sign * result.scale * d for name, (_, d) in _leaf_entries(problem, g).items()} if result.sensitivities else {}
+    sens = _sensitivities(problem, u, mult, result.scale) if result.sensitivities else {}
     info = problem.info(x)
     return dataclasses.replace(
         result, u=np.asarray(u), x=x, design={v: float(x[j]) for j, v in enumerate(problem.variables)},

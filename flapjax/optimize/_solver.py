@@ -393,6 +393,13 @@ def refine(problem, u_al, mult_al, scale, opts: SolverOptions, blocks=None):
     return u, mult, res, (at_lo, at_hi, active), done, k
 
 
+def polish_evaluations(n: int, nc: int, opts: SolverOptions, rounds):
+    """Model evaluations of a KKT polish of ``rounds`` active-set rounds (n variables, nc constraints)."""
+    if opts.polish_hessian == "central":  # 2n for the blocks, then per round: the steps, the residual, the segment (4)
+        return 2 * n + rounds * (opts.polish_steps + 5)
+    return rounds * (opts.polish_steps * (n + nc + 1) + 17)  # a Jacobian (n + nc columns) per step, the residual, 16
+
+
 def one_start(problem: AbstractProblem, u0, scale, opts: SolverOptions) -> dict:
     """AL + polish from one start; a dict of arrays (vmappable)."""
     u_al, m_al, _, best, evals = augmented_lagrangian(problem, u0, scale, opts)
@@ -419,10 +426,7 @@ def one_start(problem: AbstractProblem, u0, scale, opts: SolverOptions) -> dict:
     else:  # no KKT claim: a feasible, finite point is ok
         status = jnp.where(ev.status != Status.OK, ev.status,
                            jnp.where(feasible & jnp.isfinite(f), Status.OK, Status.INFEASIBLE))
-    if blocks is None:  # per round: a Jacobian (n + nc columns) per step, the residual, the segment (16)
-        polish_evals = rounds * (opts.polish_steps * (n + nc + 1) + 17)
-    else:  # 2n for the blocks, then per round: the steps, the residual and the segment (4)
-        polish_evals = 2 * n + rounds * (opts.polish_steps + 5)
+    polish_evals = polish_evaluations(n, nc, opts, rounds) if opts.polish else 0
     out = dict(u=u, mult=mult, f=f, c=c, report=ev.report, status=status.astype(jnp.int32), kkt_residual=res,
                polished=ok, at_lo=sets[0], at_hi=sets[1], active=sets[2], evaluations=evals + polish_evals)
     if blocks is not None:
