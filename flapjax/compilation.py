@@ -381,7 +381,9 @@ def program(fn=None, *, name: str | None = None):
     their dtype, so that they do not make another program); every other leaf is static, as
     with ``filter_jit``. Called inside another trace, the function is inlined. Outputs must be
     pytrees of arrays (equinox Modules included). Every call is timed into
-    :func:`timings` (tracing, compilation and execution apart).
+    :func:`timings` (tracing, compilation and execution apart). ``wrapped.output_shapes(*args)``
+    gives the output's ``ShapeDtypeStruct`` tree without running it, from the stored program
+    (loaded or traced once, and kept for the call), e.g. for a ``jax.pure_callback``.
 
     Arguments:
         fn: the function; name: its name in keys and timings (default module.qualname).
@@ -401,6 +403,11 @@ def program(fn=None, *, name: str | None = None):
             return fn(*args, **kwargs)
         return _call(fn, jitted, label, args, kwargs, leaves, treedef)
 
+    def output_shapes(*args, **kwargs):
+        leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
+        return _output_shapes(fn, jitted, label, args, kwargs, leaves, treedef)
+
+    wrapper.output_shapes = output_shapes
     return wrapper
 
 
@@ -412,7 +419,9 @@ def _strong(x):
     return x
 
 
-def _call(fn, jitted, label, args, kwargs, leaves, treedef):
+def _prepare(fn, jitted, label, args, kwargs, leaves, treedef):
+    """The compiled entry of a call, from memory, disk or traced and compiled:
+    ``(args, kwargs, dynamic leaves, (compiled, output tree or None), source, trace_s, compile_s)``."""
     mask = [eqx.is_array(x) for x in leaves]
     if any(m and getattr(jax.typeof(x), "weak_type", False) for x, m in zip(leaves, mask)):
         leaves = [_strong(x) if m else x for x, m in zip(leaves, mask)]
@@ -450,7 +459,12 @@ def _call(fn, jitted, label, args, kwargs, leaves, treedef):
             if len(_MEMORY) >= 256:
                 _MEMORY.pop(next(iter(_MEMORY)))
             _MEMORY[key] = entry
-    compiled, out_tree = entry
+    return args, kwargs, dyn, entry, source, trace_s, compile_s
+
+
+def _call(fn, jitted, label, args, kwargs, leaves, treedef):
+    args, kwargs, dyn, (compiled, out_tree), source, trace_s, compile_s = _prepare(fn, jitted, label, args, kwargs,
+                                                                                  leaves, treedef)
     t0 = time.perf_counter()
     if out_tree is not None:
         out = jax.tree_util.tree_unflatten(out_tree, jax.block_until_ready(compiled(*dyn)))
@@ -458,6 +472,19 @@ def _call(fn, jitted, label, args, kwargs, leaves, treedef):
         out = jax.block_until_ready(compiled(*args, **kwargs))
     _record(Timing(label, source, trace_s, compile_s, time.perf_counter() - t0))
     return out
+
+
+def _output_shapes(fn, jitted, label, args, kwargs, leaves, treedef):
+    """The output's ``jax.ShapeDtypeStruct`` tree without running: the call's program is prepared (loaded or
+    traced and compiled, and kept for the call that follows); a program that is not exported is traced
+    by ``jax.eval_shape``."""
+    args, kwargs, dyn, (compiled, out_tree), source, trace_s, compile_s = _prepare(fn, jitted, label, args, kwargs,
+                                                                                  leaves, treedef)
+    _record(Timing(label, source, trace_s, compile_s, 0.0))
+    if out_tree is None:
+        return jax.eval_shape(fn, *args, **kwargs)
+    return jax.tree_util.tree_unflatten(out_tree, [jax.ShapeDtypeStruct(o.shape, o.dtype) for o in
+                                                   jax.tree_util.tree_leaves(compiled.out_info)])
 
 
 def _path(key: str) -> Path | None:

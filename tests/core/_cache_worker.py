@@ -39,10 +39,21 @@ def solve(a):
     return Spring(jnp.linalg.solve(a, jnp.ones(a.shape[0])), 3)
 
 
+@program
+def double(a):
+    """A program whose output shapes are asked for before it runs."""
+    return {"y": 2.0 * a, "s": jnp.sum(a)}
+
+
 scale = float(sys.argv[1])
 with timings() as log:
     out = energy(Spring(jnp.asarray(2.0), 2), jnp.linspace(0.0, 1.0, 5), scale)
     m = solve(jnp.eye(3) * 4.0)
+with timings() as log2:
+    shapes = double.output_shapes(jnp.ones((2, 3)))
+    d = double(jnp.ones((2, 3)))
 print(json.dumps({"e": float(out["e"]), "grad": [float(v) for v in out["grad"]], "solve": [float(v) for v in m.k],
                   "n": m.n, "sources": [t.source for t in log], "trace_s": [t.trace_s for t in log],
+                  "shapes": {k: [list(v.shape), str(v.dtype)] for k, v in shapes.items()}, "double": float(d["s"]),
+                  "shape_sources": [t.source for t in log2],
                   "cache": None if cache_dir() is None else str(cache_dir())}))

@@ -42,14 +42,18 @@ def test_reuse_across_processes_keys_and_corruption(tmp_path):
     first, err1 = _run(tmp_path)
     _check(first, 1.0)
     assert first["sources"] == ["traced", "traced"] and not err1
+    # output_shapes: the shapes without running; the call that follows compiles nothing more
+    assert first["shapes"] == {"y": [[2, 3], "float64"], "s": [[], "float64"]} and first["double"] == 6.0
+    assert first["shape_sources"] == ["traced", "memory"]
     again, err2 = _run(tmp_path)
     _check(again, 1.0)
     assert again["sources"] == ["disk", "disk"] and again["trace_s"] == [0.0, 0.0] and not err2
+    assert again["shape_sources"] == ["disk", "memory"] and again["shapes"] == first["shapes"]
     # another static float is another program: traced anew, never served the first one's constant
     other, _ = _run(tmp_path, 3.0)
     _check(other, 3.0)
     assert other["sources"] == ["traced", "disk"]
-    assert len(list((tmp_path / "programs").glob("*.bin"))) == 3
+    assert len(list((tmp_path / "programs").glob("*.bin"))) == 4
     # an edited source is another program, though the function names are the same
     worker = tmp_path / "_cache_worker.py"
     worker.write_text(WORKER.read_text().replace("0.5 * s.k", "0.25 * s.k"))
