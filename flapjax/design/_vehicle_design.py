@@ -30,9 +30,10 @@ vehicle of :mod:`flapjax.vehicle`:
 Derivatives. The chain (Newton limit cycle -> one wingbeat with its Jacobians A = dP/dy, B = dP/du ->
 samples of the cycle) runs in forward mode only (diffrax ``ForwardMode``, optimistix implicit adjoint),
 so it is wrapped in one ``jax.custom_jvp`` whose rule computes its Jacobian with respect to the
-physical variables (and, only when asked, the fixed parameters: symbolic zeros) by ``jax.jacfwd`` and
-returns J @ dθ: linear, hence reverse-differentiable by transposition; the LQR part (DARE, eigenvalues)
-is plain JAX. The chain and its Jacobian are two compiled programs of their own (kept on disk by
+physical variables (and, only when asked, the fixed parameters: symbolic zeros) in forward mode, one
+JVP per unit vector of a basis that the one Jacobian program takes as input, and returns J @ dθ:
+linear, hence reverse-differentiable by transposition; the LQR part (DARE, eigenvalues) is plain JAX.
+The chain and its Jacobian are two compiled programs of their own (kept on disk by
 :mod:`flapjax.compilation`), reached from the traced problem through ``jax.pure_callback`` (starts
 vmapped sequentially): inlined, the solver's programs would hold several copies of them, each minutes
 to compile. Second derivatives are not provided (the Jacobian is held constant): the solver returns the
@@ -219,46 +220,55 @@ def _physics(setup: _Setup, xp, fixed):
     return dict(out, status=out["status"].astype(jnp.float64))
 
 
-def _chain_jacobian(setup: _Setup, xp, fixed, live: tuple):
-    """The hover chain's outputs and their Jacobians with respect to the arguments ``live`` (0: xp, 1: fixed)."""
-    primals = (xp, fixed)
+def _chain_jacobian(setup: _Setup, xp, fixed, V):
+    """The hover chain's outputs and their derivatives along the columns of ``V`` [n + 4, k] in z = (xp, fixed):
+    ``(out, {key: dout/dz @ V})``, each of shape ``out[key].shape + (k,)`` (forward mode, one JVP per column)."""
+    n = xp.shape[0]
 
-    def f(*a):
-        full = list(primals)
-        for i, ai in zip(live, a):
-            full[i] = ai
-        out = _physics(setup, *full)
-        return out, out
+    def f(z):
+        return _physics(setup, z[:n], z[n:])
 
-    Js, out = jax.jacfwd(f, argnums=tuple(range(len(live))), has_aux=True)(*(primals[i] for i in live))
-    return out, Js
+    return jax.vmap(lambda v: jax.jvp(f, (jnp.concatenate([xp, fixed]),), (v,)), in_axes=1, out_axes=(None, -1))(V)
 
 
 # The chain runs in its own compiled programs, called from the traced problem by a host callback: the
 # solver's programs (augmented Lagrangian, line search, multi-start vmap) then hold a few callbacks
 # instead of several inlined copies of the chain and its Jacobian (which take minutes each to compile).
+# One Jacobian program serves the gradient in the design variables and the sensitivities to the fixed
+# parameters: its basis V selects which (k = max(n, 4) columns, zero-padded).
 _values_program = program(_physics, name="flapjax.design.vehicle_chain")
 _jacobian_program = program(_chain_jacobian, name="flapjax.design.vehicle_chain_jacobian")
 _SHAPES: dict = {}
 
 
-def _shapes(setup, xp, fixed, live):
-    key = (setup, xp.shape, fixed.shape, live)
+def _shapes(setup, xp, fixed, V):
+    # from the stored program (no tracing when it is on disk); zeros stand in for the arguments' values
+    key = (setup, xp.shape, fixed.shape, None if V is None else V.shape)
     if key not in _SHAPES:
-        _SHAPES[key] = jax.eval_shape(lambda a, b: _chain_jacobian(setup, a, b, live) if live else _physics(setup, a, b),
-                                      xp, fixed)
+        z = [np.zeros(a.shape, a.dtype) for a in (xp, fixed) + (() if V is None else (V,))]
+        prog = _jacobian_program if V is not None else _values_program
+        _SHAPES[key] = prog.output_shapes(setup, *z)
     return _SHAPES[key]
 
 
-def _call(setup, xp, fixed, live=()):
-    shapes = _shapes(setup, jax.ShapeDtypeStruct(xp.shape, xp.dtype), jax.ShapeDtypeStruct(fixed.shape, fixed.dtype), live)
+def _call(setup, xp, fixed, V=None):
+    sds = lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype)  # noqa: E731
+    shapes = _shapes(setup, sds(xp), sds(fixed), None if V is None else sds(V))
 
-    def host(a, b):
-        a, b = jnp.asarray(a), jnp.asarray(b)
-        out = _jacobian_program(setup, a, b, live) if live else _values_program(setup, a, b)
+    def host(a, b, *v):
+        a, b, v = jnp.asarray(a), jnp.asarray(b), [jnp.asarray(x) for x in v]
+        out = _jacobian_program(setup, a, b, *v) if v else _values_program(setup, a, b)
         return jax.tree.map(np.asarray, out)
 
-    return jax.pure_callback(host, shapes, xp, fixed, vmap_method="sequential")
+    return jax.pure_callback(host, shapes, xp, fixed, *(() if V is None else (V,)), vmap_method="sequential")
+
+
+def _basis(n: int, m: int, arg: int) -> np.ndarray:
+    """V [n + m, max(n, m)]: the unit vectors of argument ``arg`` (0: xp [n], 1: fixed [m]), zero-padded."""
+    V = np.zeros((n + m, max(n, m)))
+    rows = np.arange(n) if arg == 0 else n + np.arange(m)
+    V[rows, np.arange(rows.size)] = 1.0
+    return V
 
 
 def _chain(setup, xp, fixed):
@@ -270,10 +280,13 @@ def _jvp_rule(setup, primals, tangents):
     if not live:
         out = _call(setup, *primals)
         return out, jax.tree.map(jnp.zeros_like, out)
-    out, Js = _call(setup, *primals, live=live)
-    # out is a flat dict of arrays; Js[key] holds one Jacobian per live argument; no curvature (module docstring)
-    tan = {key: sum(jnp.tensordot(Js[key][j], tangents[i], axes=tangents[i].ndim) for j, i in enumerate(live))
-           for key in out}
+    n, m = primals[0].shape[0], primals[1].shape[0]
+    tan = None
+    for i in live:  # one call per differentiated argument, each on the same program (no curvature: module docstring)
+        out, JV = _call(setup, *primals, V=jnp.asarray(_basis(n, m, i)))
+        d = (n, m)[i]
+        part = {key: jnp.tensordot(JV[key][..., :d], tangents[i], axes=1) for key in out}
+        tan = part if tan is None else {key: tan[key] + part[key] for key in out}
     tan["status"] = jnp.zeros_like(out["status"])
     return out, tan
 
