@@ -29,7 +29,12 @@ VEHICLE_DESIGN_SCHEMA = {
     "random_starts": Field(int, 0, min=0, doc="the 'no better start' check: solves from this many random starts"),
     "derivative_free_evaluations": Field(int, 30, min=0,
                                          doc="Nelder-Mead evaluation cap (0: the co-design's wall time / evaluation time)"),
-    "check_sensitivities": Field(bool, False, doc="central differences of the re-solved optimum for body mass"),
+    "check_sensitivities": Field(bool, False, doc="central differences of the re-solved optimum for the sensitivities "
+                                                  "of check_parameters (needs a verified polish)"),
+    "check_parameters": Field(str, "body_mass", choices=("body_mass", "fixed", "all"),
+                              doc="the sensitivities checked: body_mass; fixed (body mass, air density, R_a, K_a); all "
+                                  "(every fixed parameter, limit and bound with |elasticity| >= 1e-6; the others are "
+                                  "zero by complementarity); ~100 s each"),
     "polish": Field(bool, False, doc="KKT polish of the optimum: chord Newton on central differences of the exact "
                                      "gradients (2n gradient evaluations, then a few per round; on in the shipped "
                                      "direct-drive co-design, not yet measured on the four-bar)"),

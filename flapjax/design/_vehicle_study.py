@@ -206,6 +206,35 @@ def _sweep_study(cfg, problem, seq, sweep, limits, f0, steps, s, wall) -> Study:
     return study
 
 
+_CHECKED = {"body_mass": ("body_mass",), "fixed": ("body_mass", "air_density", "resistance", "torque_constant"), "all": None}
+"""``[design] check_parameters`` -> the sensitivities checked (None: all, the insignificant ones not re-solved)."""
+
+
+def _sensitivity_check(problem, res, s) -> dict:
+    """The envelope sensitivities dP*/dθ against central differences (0.1 % steps) of the optimum re-solved by
+    chord KKT Newton from the polished optimum with its active set and blocks
+    (:func:`flapjax.optimize.check_sensitivities`); skipped for an unverified optimum (a full re-solve
+    does not re-converge to 1e-4)."""
+    which = s["check_parameters"]
+    method = ("central differences (h = 1e-3 |θ|) of the re-solved optimum: chord KKT Newton from the polished optimum "
+              "with its active set (flapjax.optimize.reoptimized_value)")
+    if not res.verified:
+        return {"parameters": which, "max_rel_error": None, "method": method,
+                "skipped": "the optimum is not a verified KKT point (the polish did not verify)"}
+    names = _CHECKED[which]
+    theta = opt.parameter_values(problem)
+    total = len(names) if names is not None else sum(abs(d * theta[n] / res.objective) >= 1e-6
+                                                     for n, d in res.sensitivities.items())
+    t0 = time.perf_counter()
+    with progress(total=total, desc="sensitivity check", unit="parameter") as pb:
+        chk = opt.check_sensitivities(problem, res, rel_step=1e-3, names=names, steps=int(s["polish_steps"]),
+                                      min_elasticity=1e-6 if names is None else None, progress=pb.update)
+    out = dict(chk, parameters=which, method=method, wall_s=time.perf_counter() - t0)
+    if "body_mass" in chk["entries"]:
+        out["body_mass_W_per_gram"] = chk["entries"]["body_mass"]["autodiff"] * 1e-3
+    return out
+
+
 def run_vehicle_design(config=None, *, out=None) -> Study:
     """Run the vehicle co-design (module docstring).
 
@@ -334,27 +363,8 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
                    "best_beats_optimum_by": None if best is None else (res.objective - best) / res.objective}
     bar.update(1)
 
-    # ---- dP*/d(body mass): central differences of the re-solved optimum
-    check = None
-    if s["check_sensitivities"] and "body_mass" in res.sensitivities:
-        m0 = float(problem.body_mass)
-        h = 1e-3 * m0
-        ad = res.sensitivities["body_mass"]
-        if res.verified:  # KKT Newton from the polished optimum, with its active set and blocks
-            Fs, kkt = [], []
-            for sign in (1.0, -1.0):
-                pert = dataclasses.replace(problem, body_mass=jnp.asarray(m0 + sign * h))
-                F, r = opt.reoptimized_value(pert, res, steps=int(s["polish_steps"]))
-                Fs.append(F)
-                kkt.append(r)
-            fd = (Fs[0] - Fs[1]) / (2 * h)
-            check = {"parameter": "body_mass", "step_kg": h, "autodiff_W_per_kg": ad, "finite_difference_W_per_kg": fd,
-                     "rel_error": abs(fd - ad) / max(abs(ad), 1e-300), "W_per_gram": ad * 1e-3, "kkt_residuals": kkt,
-                     "method": "central difference of the re-solved optimum: chord KKT Newton from the polished "
-                               "optimum with its active set (flapjax.optimize.reoptimized_value)"}
-        else:  # an unverified optimum has no active set to re-solve on (full re-solves do not re-converge to 1e-4)
-            check = {"parameter": "body_mass", "autodiff_W_per_kg": ad, "rel_error": None,
-                     "skipped": "the optimum is not a verified KKT point (the polish did not verify)"}
+    # ---- dP*/dθ: central differences of the re-solved optimum
+    check = _sensitivity_check(problem, res, s) if s["check_sensitivities"] else None
     bar.update(1)
     bar.close()
 

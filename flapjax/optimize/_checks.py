@@ -14,7 +14,7 @@ from ..compilation import program
 from ..sharding import batched_map
 from ..status import Status
 from ._problem import AbstractProblem
-from ._solve import Result, _leaf_entries, reoptimized_value
+from ._solve import Result, parameter_values, reoptimized_value
 
 __all__ = ["optimality_check", "grid_check", "local_check", "check_sensitivities", "nelder_mead"]
 
@@ -103,7 +103,7 @@ def optimality_check(problem: AbstractProblem, result: Result, *, grid_points: i
 
 
 def _perturb(problem, name, h):
-    """The problem with the scalar leaf ``name`` (a :func:`_leaf_entries` key) moved by h."""
+    """The problem with the scalar leaf ``name`` (a :func:`parameter_values` key) moved by h."""
     flat, treedef = jax.tree_util.tree_flatten_with_path(problem)
     leaves = []
     for path, val in flat:
@@ -117,37 +117,52 @@ def _perturb(problem, name, h):
     return jax.tree_util.tree_unflatten(treedef, leaves)
 
 
-def check_sensitivities(problem: AbstractProblem, result: Result, rel_step: float = 1e-4, names=None) -> dict:
+def check_sensitivities(problem: AbstractProblem, result: Result, rel_step: float = 1e-4, names=None, *,
+                        steps: int = 12, min_elasticity: float | None = None, progress=None) -> dict:
     """Central differences of the re-solved optimum F*(θ ± h) for each sensitivity.
 
     F*(θ ± h) comes from KKT Newton from the optimum with its active set
-    (:func:`~flapjax.optimize.reoptimized_value`); h = ``rel_step``·|θ|.
+    (:func:`~flapjax.optimize.reoptimized_value`, ``steps`` Newton steps); h = ``rel_step``·|θ|.
+
+    Arguments:
+        names: the sensitivities to check (default: all of ``result.sensitivities``).
+        min_elasticity: if given, entries with |θ/F* dF*/dθ| below it (an inactive limit or bound: zero by
+            complementarity) are listed with ``finite_difference = None`` and not re-solved.
+        progress: called with 1 after each entry (e.g. a progress bar's ``update``).
 
     Returns:
         ``{"entries": {name: {"autodiff", "finite_difference", "rel_error", "elasticity_error"}},
-        "max_rel_error"`` (over entries with |elasticity| ≥ 1e-6), ``"max_elasticity_error"``, ``"checked"``}.
+        "max_rel_error"`` (over entries with |elasticity| ≥ 1e-6), ``"max_elasticity_error"``, ``"checked"``
+        (entries re-solved), ``"rel_step"``}.
     """
-    values = {k: v for k, (v, _) in _leaf_entries(problem, problem).items()}
+    values = parameter_values(problem)
     F0 = result.objective
     entries, rels, els = {}, [], []
     for name, ad in result.sensitivities.items():
         if names is not None and name not in names:
             continue
         theta = values[name]
+        elasticity = ad * theta / F0
+        if min_elasticity is not None and abs(elasticity) < min_elasticity:
+            entries[name] = {"autodiff": ad, "finite_difference": None, "rel_error": None, "elasticity_error": None,
+                             "elasticity": elasticity}
+            continue
         h = rel_step * (abs(theta) if theta != 0 else 1.0)
-        fp = reoptimized_value(_perturb(problem, name, h), result)[0]
-        fm = reoptimized_value(_perturb(problem, name, -h), result)[0]
+        fp = reoptimized_value(_perturb(problem, name, h), result, steps)[0]
+        fm = reoptimized_value(_perturb(problem, name, -h), result, steps)[0]
         fd = (fp - fm) / (2 * h)
         el_err = abs(fd - ad) * abs(theta) / abs(F0)
-        significant = abs(ad * theta / F0) >= 1e-6
+        significant = abs(elasticity) >= 1e-6
         rel = abs(fd - ad) / max(abs(ad), 1e-300)
         entries[name] = {"autodiff": ad, "finite_difference": fd, "rel_error": rel if significant else None,
-                         "elasticity_error": el_err}
+                         "elasticity_error": el_err, "elasticity": elasticity}
         els.append(el_err)
         if significant:
             rels.append(rel)
+        if progress is not None:
+            progress(1)
     return {"entries": entries, "max_rel_error": max(rels) if rels else 0.0,
-            "max_elasticity_error": max(els) if els else 0.0, "checked": len(entries), "rel_step": rel_step}
+            "max_elasticity_error": max(els) if els else 0.0, "checked": len(els), "rel_step": rel_step}
 
 
 def nelder_mead(problem: AbstractProblem, u_starts, *, penalty: float = 100.0, max_evaluations: int = 4000,

@@ -156,6 +156,11 @@ def _sensitivities(problem, u, mult, scale) -> dict:
     return {name: sign * scale * d for name, (_, d) in _leaf_entries(problem, g).items()}
 
 
+def parameter_values(problem) -> dict:
+    """``{name: θ}`` for every scalar of every array field of the problem, named as in ``Result.sensitivities``."""
+    return {name: v for name, (v, _) in _leaf_entries(problem, problem).items()}
+
+
 def _leaf_entries(problem, grads):
     """``{path: (value, dL/dθ)}`` for every scalar of every array leaf of the problem."""
     out = {}
