@@ -91,7 +91,7 @@ def main() -> int:
               f"gradient of the merit in {prob.variables[j]}: autodiff {g[j]:.9g}, central difference {fd:.9g}")
     if a.full:
         check(bool(s.get("verified")), "the optimum is a verified KKT point (KKT residual "
-              f"{s['optimum']['polish']['residual']:.1e})")
+              f"{s['optimum']['polish']['kkt_residual']:.1e})")
         chk = s.get("sensitivity_check") or {}
         for name, e in chk.get("entries", {}).items():
             if e["finite_difference"] is None:

@@ -211,12 +211,12 @@ _CHECKED = {"body_mass": ("body_mass",), "fixed": ("body_mass", "air_density", "
 
 
 def _sensitivity_check(problem, res, s) -> dict:
-    """The envelope sensitivities dP*/dθ against central differences (0.1 % steps) of the optimum re-solved by
+    """The envelope sensitivities dP*/dθ against central differences (h = 1e-4 |θ|) of the optimum re-solved by
     chord KKT Newton from the polished optimum with its active set and blocks
     (:func:`flapjax.optimize.check_sensitivities`); skipped for an unverified optimum (a full re-solve
     does not re-converge to 1e-4)."""
     which = s["check_parameters"]
-    method = ("central differences (h = 1e-3 |θ|) of the re-solved optimum: chord KKT Newton from the polished optimum "
+    method = ("central differences (h = 1e-4 |θ|) of the re-solved optimum: chord KKT Newton from the polished optimum "
               "with its active set (flapjax.optimize.reoptimized_value)")
     if not res.verified:
         return {"parameters": which, "max_rel_error": None, "method": method,
@@ -227,7 +227,7 @@ def _sensitivity_check(problem, res, s) -> dict:
                                                      for n, d in res.sensitivities.items())
     t0 = time.perf_counter()
     with progress(total=total, desc="sensitivity check", unit="parameter") as pb:
-        chk = opt.check_sensitivities(problem, res, rel_step=1e-3, names=names, steps=int(s["polish_steps"]),
+        chk = opt.check_sensitivities(problem, res, rel_step=1e-4, names=names, steps=int(s["polish_steps"]),
                                       min_elasticity=1e-6 if names is None else None, progress=pb.update)
     out = dict(chk, parameters=which, method=method, wall_s=time.perf_counter() - t0)
     if "body_mass" in chk["entries"]:
