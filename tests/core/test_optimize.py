@@ -90,6 +90,14 @@ def test_sensitivities_match_central_differences(hessian):
     chk = check_sensitivities(p, r)
     assert chk["checked"] >= 8  # a, b, c, e and the four bounds
     assert chk["max_rel_error"] < 1e-5, chk
+    # min_elasticity: the entries that do not matter (inactive bounds) are listed, not re-solved; the others
+    # are the same re-solves
+    ticks = []
+    sig = check_sensitivities(p, r, min_elasticity=1e-6, progress=ticks.append)
+    skipped = [n for n, e in sig["entries"].items() if e["finite_difference"] is None]
+    assert set(sig["entries"]) == set(chk["entries"]) and skipped and sig["checked"] == len(chk["entries"]) - len(skipped)
+    assert all(chk["entries"][n]["rel_error"] is None for n in skipped) and len(ticks) == sig["checked"]
+    assert sig["max_rel_error"] == chk["max_rel_error"]
     # an independent reference: the re-solved SLSQP optimum for a change of the equality limit e
     h = 1e-4
     fp = _scipy(eqx.tree_at(lambda q: q.e, p, p.e + h)).fun
