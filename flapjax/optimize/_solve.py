@@ -317,9 +317,12 @@ def polish_result(problem: AbstractProblem, result: Result, opts: SolverOptions,
     r, wall, compile_s = _timed(_polish_program, problem, jnp.asarray(result.u), mult0, jnp.asarray(result.scale), opts)
     rounds = int(r["rounds"])
     evals = int(polish_evaluations(problem.n, problem.m + problem.p, opts, rounds))
-    note = {"kkt_residual": float(r["kkt_residual"]), "rounds": rounds, "evaluations": evals, "wall_s": wall,
+    res = float(r["kkt_residual"])
+    note = {"kkt_residual": res if np.isfinite(res) else None, "rounds": rounds, "evaluations": evals, "wall_s": wall,
             "compile_s": compile_s, "hessian": opts.polish_hessian}
     if not bool(r["verified"]):
+        if not np.isfinite(res):  # a diverged Newton: the result is the unpolished one, which is finite
+            note["message"] = "no active-set round verified; the last one diverged (non-finite KKT residual)"
         return dataclasses.replace(result, verified=False, wall_s=result.wall_s + wall, compile_s=result.compile_s + compile_s,
                                    evaluations=result.evaluations + evals, info={**result.info, "polish": note})
     u, mult = jnp.asarray(r["u"]), jnp.asarray(r["mult"])
