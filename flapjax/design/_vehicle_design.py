@@ -51,7 +51,6 @@ NaN (non-finite values carry a non-ok status).
 from __future__ import annotations
 
 import dataclasses
-import functools
 import hashlib
 
 import equinox as eqx
