@@ -196,7 +196,7 @@ def nelder_mead(problem: AbstractProblem, u_starts, *, penalty: float = 100.0, m
         hist = []
 
         def fun(z):
-            v = float(merit(jnp.asarray(z))[0])
+            v = float(merit(np.asarray(z, np.float64))[0])  # a NumPy argument: no device_put op per call
             hist.append(v)
             return v
 
