@@ -29,6 +29,7 @@ import numpy as np
 from jax.sharding import Mesh, NamedSharding, PartitionSpec as P
 
 __all__ = ["initialize", "join_if_requested", "is_primary", "all_processes_agree", "shard_batch", "gather", "batched_map", "chunk_size_for",
+           "host_parts", "map_row_chunks",
            "ENV_COORDINATOR", "ENV_NUM_PROCESSES", "ENV_PROCESS_ID"]
 
 ENV_COORDINATOR = "FLAPJAX_COORDINATOR"
@@ -297,3 +298,46 @@ def batched_map(fn, shared, batch, *, chunk: int = 4096, progress=None):
         if progress is not None:
             progress(min(size, n - start))
     return jax.tree.map(lambda *xs: np.concatenate(xs), *outs)
+
+
+def host_parts(n: int) -> int:
+    """How many row chunks :func:`map_row_chunks` runs at once for ``n`` rows: one per CPU core when
+    this process has a single device (XLA:CPU runs a program of small per-row operations on one
+    core), else 1 (the devices take the batch, :func:`batched_map`)."""
+    if jax.device_count() > 1:
+        return 1
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return max(1, min(int(n), cores))
+
+
+def map_row_chunks(call, batch, parts: int | None = None, *, prepare=None):
+    """``call(batch)`` as ``parts`` equal row chunks run in host threads, concatenated.
+
+    For a batched program whose rows are independent, on one device: the chunks run at once,
+    one per core (XLA releases the GIL), and all have one shape (the last is padded with copies
+    of the last row), so one compiled program serves them.
+
+    Arguments:
+        call: ``call(chunk) -> pytree`` of arrays with the chunk's leading axis.
+        batch: a pytree whose leaves share a leading axis n.
+        parts: chunks (default :func:`host_parts`).
+        prepare: ``prepare(chunk)``, called once on the first chunk before the threads start, to
+            load or compile the program once (e.g. a program's ``output_shapes``).
+
+    Returns:
+        The outputs as host numpy arrays with leading axis n, as ``call(batch)`` gives them.
+    """
+    import concurrent.futures
+
+    n = int(jax.tree.leaves(batch)[0].shape[0])
+    parts = host_parts(n) if parts is None else max(1, min(int(parts), n))
+    if parts == 1:
+        return jax.tree.map(np.asarray, call(batch))
+    size = -(-n // parts)
+    chunks = [jax.tree.map(lambda x: np.asarray(x)[np.minimum(np.arange(s, s + size), n - 1)], batch)
+              for s in range(0, n, size)]
+    if prepare is not None:
+        prepare(chunks[0])
+    with concurrent.futures.ThreadPoolExecutor(max_workers=len(chunks), thread_name_prefix="flapjax-rows") as pool:
+        outs = list(pool.map(lambda c: jax.tree.map(np.asarray, call(c)), chunks))
+    return jax.tree.map(lambda *xs: np.concatenate(xs)[:n], *outs)

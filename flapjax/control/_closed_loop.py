@@ -162,7 +162,8 @@ def _hover_scan(p, x_star, u_star, K, P, X0, n_beats: int, lo: float, hi: float,
     return jax.vmap(one)(X0)
 
 
-def hover_closed_loop(p, x_star, u_star, K, P, X0, n_beats: int, lo: float, hi: float, *, steps: int, k: int = 1):
+def hover_closed_loop(p, x_star, u_star, K, P, X0, n_beats: int, lo: float, hi: float, *, steps: int, k: int = 1,
+                      parts: int | None = 1):
     """:func:`closed_loop` on the hover Poincare map for a batch of initial states, in one program.
 
     The wingbeats are a ``lax.scan`` (one compiled wingbeat, not ``n_beats``), vmapped over
@@ -172,15 +173,21 @@ def hover_closed_loop(p, x_star, u_star, K, P, X0, n_beats: int, lo: float, hi: 
         p: :class:`flapjax.hover.HoverParams`; x_star, u_star: the limit cycle; K: gain
             [6, r] on the reduced state ``P (x - x*)``; X0: initial states [b, 12];
         n_beats: wingbeats; lo, hi: relative segment limits (:func:`clip_controls`);
-        steps, k: the limit cycle's discretisation.
+        steps, k: the limit cycle's discretisation;
+        parts: row chunks run at once in host threads (:func:`flapjax.sharding.map_row_chunks`;
+            ``None``: one per core on a single device).
 
     Returns:
         a list of b dicts as :func:`closed_loop` returns.
     """
+    from ..sharding import map_row_chunks
+
     f = jnp.float64
-    out = _hover_scan(p, jnp.asarray(x_star, f), jnp.asarray(u_star, f), jnp.asarray(K, f), jnp.asarray(P, f),
-                      jnp.asarray(X0, f), int(n_beats), float(lo), float(hi), int(steps), int(k))
-    xs, us, urs, sats, sts = (np.asarray(a) for a in out)
+    shared = (p, jnp.asarray(x_star, f), jnp.asarray(u_star, f), jnp.asarray(K, f), jnp.asarray(P, f))
+    static = (int(n_beats), float(lo), float(hi), int(steps), int(k))
+    out = map_row_chunks(lambda X: _hover_scan(*shared, jnp.asarray(X, f), *static), np.asarray(X0, float), parts,
+                         prepare=lambda X: _hover_scan.output_shapes(*shared, jnp.asarray(X, f), *static))
+    xs, us, urs, sats, sts = out
     runs = []
     for i in range(xs.shape[0]):
         bad = np.flatnonzero(sts[i] != Status.OK)
@@ -208,7 +215,7 @@ def basin(p, x_star, u_star, K, P, scale_r, directions, sizes, n_beats: int, lo:
     D = np.asarray(directions)
     sizes = [float(s) for s in sizes]
     X0 = np.concatenate([np.asarray(x_star)[None] + s * D for s in sizes])
-    runs = hover_closed_loop(p, x_star, u_star, K, P, X0, n_beats, lo, hi, steps=steps, k=k)
+    runs = hover_closed_loop(p, x_star, u_star, K, P, X0, n_beats, lo, hi, steps=steps, k=k, parts=None)
     out = []
     for j, s in enumerate(sizes):
         ok = []
