@@ -26,6 +26,11 @@ warning line; a failed write (full or read-only folder) or a failed read of JAX'
 switches both caches off for the rest of the process, and a corrupted traced program is
 removed and traced again.
 
+Loading a stored program also takes time (deserializing XLA's code: 0.1-0.5 s for a big one).
+:func:`prefetched` (around every command's study) loads, in a background thread, the programs
+that the previous run of the same command and config used, in the order it used them, while
+the study computes; a call whose program is still loading waits for it.
+
 Programs that compile in under ``FLAPJAX_CACHE_MIN_COMPILE_S`` (default 0.1 s: the tiny
 programs of eager operations) are not stored. When the caches are enabled, the least
 recently used entries are evicted beyond 2 GiB of compiled and 1 GiB of traced programs. A traced program's output tree is
@@ -57,7 +62,8 @@ import jax
 import numpy as np
 
 __all__ = ["program", "enable", "disable", "cache_dir", "default_cache_dir", "cache_info", "clear_cache",
-           "Timing", "timings", "summarize", "timing_summary", "report", "ENV_OFF", "ENV_DIR", "ENV_MIN_COMPILE"]
+           "Timing", "timings", "summarize", "timing_summary", "report", "prefetched", "ENV_OFF", "ENV_DIR",
+           "ENV_MIN_COMPILE"]
 
 ENV_OFF = "FLAPJAX_NO_CACHE"
 """Environment variable that turns both caches off when set to 1."""
@@ -74,6 +80,8 @@ _state = {"dir": None, "warned": False}
 _MEMORY: dict = {}  # key -> (compiled, output tree of a cached program, or None: compiled in-process)
 _UNEXPORTABLE: set = set()  # function names whose export failed once (compiled in-process from then on)
 _RECORDERS: list = []
+_PENDING: dict = {}  # key -> Future of (compiled, output tree, load seconds) or None, loaded by :func:`prefetched`
+_USED: list = []  # lists of the cache file names that the :func:`prefetched` blocks use, in order of first use
 
 
 # ----------------------------------------------------------------------------- the folder
@@ -312,7 +320,8 @@ class Timing:
 
     Fields:
         name: the function; source: ``"memory"`` (compiled earlier in this process),
-            ``"disk"`` (traced program loaded from the cache), ``"traced"`` (traced now and
+            ``"disk"`` (traced program loaded from the cache), ``"prefetched"`` (loaded from the
+            cache in the background by :func:`prefetched`), ``"traced"`` (traced now and
             stored) or ``"uncached"`` (traced now, not storable); trace_s: tracing and
             lowering [s]; compile_s: XLA compilation, or loading it from the cache [s];
             run_s: execution [s].
@@ -343,7 +352,7 @@ def summarize(log) -> dict:
     """Totals of a :func:`timings` list: ``trace_s``, ``compile_s``, ``run_s``, ``programs``, ``from_cache``."""
     return {"trace_s": round(sum(t.trace_s for t in log), 3), "compile_s": round(sum(t.compile_s for t in log), 3),
             "run_s": round(sum(t.run_s for t in log), 3), "programs": len(log),
-            "from_cache": sum(t.source in ("memory", "disk") for t in log)}
+            "from_cache": sum(t.source in ("memory", "disk", "prefetched") for t in log)}
 
 
 def timing_summary(log) -> dict:
@@ -369,6 +378,99 @@ def report(log) -> None:
 def _record(t: Timing) -> None:
     for log in _RECORDERS:
         log.append(t)
+
+
+# ----------------------------------------------------------------------------- prefetch
+
+
+def _manifest(name: str) -> Path | None:
+    root = cache_dir()
+    return None if root is None else root / "programs" / (hashlib.sha256(name.encode()).hexdigest()[:32] + ".used")
+
+
+def _note_use(key: str) -> None:
+    path = _path(key)
+    if path is not None:
+        for used in _USED:
+            if path.name not in used:
+                used.append(path.name)
+
+
+def _stored_key(path: Path) -> str | None:
+    """The key a stored program's file names (its header), or ``None``."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(len(_MAGIC) + 8)
+            if not head.startswith(_MAGIC):
+                return None
+            return f.read(int.from_bytes(head[len(_MAGIC):], "little")).decode()
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
+def _load(path: Path, key: str):
+    """``(key, (compiled, output tree), load seconds)`` of a stored program, or ``None``."""
+    t0 = time.perf_counter()
+    try:
+        got = _read(path, key)
+        if got is None:
+            return None
+        exp, tree = got
+        return key, (jax.jit(exp.call).lower(*exp.in_avals).compile(), tree), time.perf_counter() - t0
+    except Exception:  # whatever fails here is loaded (or reported) by the call that needs it
+        return None
+
+
+def _take_prefetched(key: str):
+    """``(entry, load seconds)`` of a prefetched program (waiting while it loads), or ``(None, 0)``."""
+    fut = _PENDING.pop(key, None)
+    if fut is None or fut.cancel():
+        return None, 0.0
+    got = fut.result()
+    return (got[1], got[2]) if got is not None and got[0] == key else (None, 0.0)
+
+
+@contextlib.contextmanager
+def prefetched(name: str):
+    """Load ahead, in a background thread, the stored programs that the last block under ``name``
+    used, in the order it first used them, while this block runs (a call whose program is still
+    loading waits for it, one that has not started loads it itself); at the end, record this
+    block's programs under ``name``. Does nothing while the caches are off.
+
+    Arguments:
+        name: what identifies the work, e.g. the command and its config file.
+    """
+    import concurrent.futures
+
+    manifest = _manifest(name)
+    if manifest is None:
+        yield
+        return
+    try:
+        names = manifest.read_text().split() if manifest.exists() else []
+    except OSError:
+        names = []
+    used: list = []
+    _USED.append(used)
+    pool = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="flapjax-prefetch")
+    mine = {}
+    try:
+        for n in names:
+            key = _stored_key(manifest.parent / n) if n.endswith(".bin") else None
+            if key is not None and key not in _MEMORY and key not in _PENDING:
+                mine[key] = _PENDING[key] = pool.submit(_load, manifest.parent / n, key)
+        yield
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+        for key, fut in mine.items():
+            if _PENDING.get(key) is fut:
+                del _PENDING[key]
+        _USED.remove(used)
+        if used and cache_dir() is not None and used != names:
+            with contextlib.suppress(OSError):
+                tmp = manifest.with_suffix(f".tmp{os.getpid()}")
+                tmp.write_text("\n".join(used) + "\n")
+                os.replace(tmp, manifest)
 
 
 # ----------------------------------------------------------------------------- the decorator
@@ -440,6 +542,13 @@ def _prepare(fn, jitted, label, args, kwargs, leaves, treedef):
         key = None
     entry = _MEMORY.get(key) if key is not None else None
     source, trace_s, compile_s = "memory", 0.0, 0.0
+    if key is not None and _USED:
+        _note_use(key)
+    if entry is None and key is not None and key in _PENDING:
+        entry, compile_s = _take_prefetched(key)
+        if entry is not None:
+            source = "prefetched"
+            _MEMORY[key] = entry
     if entry is None:
         exported, source, trace_s = None, "uncached", 0.0
         if key is not None and label not in _UNEXPORTABLE and cache_dir() is not None:

@@ -28,7 +28,9 @@ def run_study(args, command: str, kind: str | None, run, **kwargs) -> int:
         The exit code: 0, or 1 when the study's status is not ok (unless --allow-failures).
     """
     from .. import config as C
-    from ..compilation import report, timing_summary, timings
+    from pathlib import Path
+
+    from ..compilation import prefetched, report, timing_summary, timings
     from ..io import prepare_out
     from ..progress import info
     from ..sharding import is_primary
@@ -39,7 +41,9 @@ def run_study(args, command: str, kind: str | None, run, **kwargs) -> int:
     out = prepare_out(args.out, command, args.overwrite)
     if getattr(run, "takes_out", False):
         kwargs["out"] = out
-    with timings() as log:
+    # the programs that the last run of this command on this config used load while it computes
+    work = f"{command}|{kind}|{Path(args.config).resolve() if args.config else ''}"
+    with timings() as log, prefetched(work):
         study = run(cfg, **kwargs)
     if log:
         study.summary.setdefault("timing", timing_summary(log))

@@ -1,9 +1,12 @@
 """Run by tests/core/test_compilation.py in a fresh process: a few cached programs, results as JSON on stdout.
 
 usage: python _cache_worker.py SCALE [fsize_limit_bytes]
+(FLAPJAX_TEST_PREFETCH=1: the calls run inside ``prefetched("worker")``)
 """
 
+import contextlib
 import json
+import os
 import sys
 
 if len(sys.argv) > 2:  # simulate a full disk: writes beyond this size fail with EFBIG
@@ -19,7 +22,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
 import flapjax  # noqa: E402,F401  (switches the cache on)
-from flapjax.compilation import cache_dir, program, timings  # noqa: E402
+from flapjax.compilation import cache_dir, prefetched, program, timings  # noqa: E402
 
 
 class Spring(eqx.Module):
@@ -46,7 +49,8 @@ def double(a):
 
 
 scale = float(sys.argv[1])
-with timings() as log:
+ahead = prefetched("worker") if os.environ.get("FLAPJAX_TEST_PREFETCH") else contextlib.nullcontext()
+with ahead, timings() as log:
     out = energy(Spring(jnp.asarray(2.0), 2), jnp.linspace(0.0, 1.0, 5), scale)
     m = solve(jnp.eye(3) * 4.0)
 with timings() as log2:

@@ -74,6 +74,32 @@ def test_reuse_across_processes_keys_and_corruption(tmp_path):
     assert len(err) == 1 and err[0].startswith("warning: compilation cache"), err
 
 
+def test_prefetch_loads_the_last_runs_programs(tmp_path):
+    pre = {"FLAPJAX_TEST_PREFETCH": "1"}
+    first, err1 = _run(tmp_path, env_extra=pre)
+    _check(first, 1.0)
+    assert first["sources"] == ["traced", "traced"] and not err1
+    assert len(list((tmp_path / "programs").glob("*.used"))) == 1  # this run's programs, in order of use
+    again, err2 = _run(tmp_path, env_extra=pre)
+    _check(again, 1.0)
+    assert again["sources"] == ["prefetched", "prefetched"] and again["trace_s"] == [0.0, 0.0] and not err2
+    # another static float: the stored program of the old one is loaded ahead but never served
+    other, _ = _run(tmp_path, 3.0, env_extra=pre)
+    _check(other, 3.0)
+    assert other["sources"] == ["traced", "prefetched"]
+    # a listed program that is gone, or corrupted: traced again, one warning line at most, correct numbers
+    files = sorted((tmp_path / "programs").glob("*.bin"))
+    files[0].unlink()
+    for f in files[1:]:
+        data = bytearray(f.read_bytes())
+        data[-100] ^= 0xFF
+        f.write_bytes(bytes(data))
+    out, err = _run(tmp_path, env_extra=pre)
+    _check(out, 1.0)
+    assert "prefetched" not in out["sources"] and "disk" not in out["sources"]
+    assert len(err) <= 1 and all(e.startswith("warning: compilation cache") for e in err), err
+
+
 def test_unusable_folder_compiles_without_the_cache(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("a file, not a folder")
