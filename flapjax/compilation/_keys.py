@@ -1,0 +1,88 @@
+"""The key of a traced program: everything that determines it, as text (or :class:`_Uncacheable`)."""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import os
+from pathlib import Path
+
+import jax
+import numpy as np
+
+
+@functools.cache
+def _environment() -> str:
+    """The part of every key that is fixed for the process: sources, versions, backend, settings."""
+    from importlib import metadata
+
+    h = hashlib.sha256()
+    pkg = Path(__file__).resolve().parents[1]  # every flapjax source
+    for f in sorted(pkg.rglob("*.py")):
+        h.update(str(f.relative_to(pkg)).encode())
+        h.update(f.read_bytes())
+    versions = []
+    for name in ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax", "optax", "numpy"):
+        try:
+            versions.append(f"{name}={metadata.version(name)}")
+        except metadata.PackageNotFoundError:
+            versions.append(f"{name}=?")
+    return "|".join([h.hexdigest(), *versions, jax.default_backend(), str(jax.device_count()),
+                     str(jax.process_count()), os.environ.get("XLA_FLAGS", ""),
+                     "EQX_ON_ERROR=" + _equinox_on_error()])
+
+
+def _equinox_on_error() -> str:
+    """equinox's runtime-error mode as read when it was imported (it changes what a traced program holds)."""
+    try:
+        from equinox._config import EQX_ON_ERROR
+    except ImportError:  # pragma: no cover - another equinox layout
+        return os.environ.get("EQX_ON_ERROR", "raise")
+    return str(EQX_ON_ERROR)
+
+
+@functools.cache
+def _module_source(fn) -> str:
+    """A hash of the file defining ``fn`` when it is not part of flapjax (whose sources are all in the key)."""
+    import inspect
+
+    mod = getattr(fn, "__module__", "") or ""
+    if mod == "flapjax" or mod.startswith("flapjax."):
+        return ""
+    try:
+        return hashlib.sha256(Path(inspect.getsourcefile(inspect.unwrap(fn))).read_bytes()).hexdigest()
+    except (TypeError, OSError) as e:
+        raise _Uncacheable(f"no source for {mod}") from e
+
+
+def _settings() -> str:
+    c = jax.config
+    return f"x64={c.jax_enable_x64}|promotion={c.jax_numpy_dtype_promotion}|matmul={c.jax_default_matmul_precision}"
+
+
+class _Uncacheable(Exception):
+    pass
+
+
+def _token(x) -> str:
+    """A static leaf as text that determines it, or :class:`_Uncacheable`."""
+    if x is None or isinstance(x, (bool, int, float, complex, str, bytes)):
+        return f"{type(x).__name__}:{x!r}"
+    if isinstance(x, functools.partial):
+        return (f"partial({_token(x.func)};{','.join(_token(a) for a in x.args)};"
+                f"{','.join(f'{k}={_token(v)}' for k, v in sorted(x.keywords.items()))})")
+    if callable(x) and hasattr(x, "__qualname__") and hasattr(x, "__module__"):
+        q = x.__qualname__
+        if "<lambda>" in q or "<locals>" in q or getattr(x, "__closure__", None):
+            raise _Uncacheable(q)
+        return f"fn:{x.__module__}.{q}"
+    if isinstance(x, (tuple, list)):
+        return f"{type(x).__name__}({','.join(_token(e) for e in x)})"
+    if isinstance(x, np.dtype) or (isinstance(x, type) and issubclass(x, np.generic)):
+        return f"dtype:{np.dtype(x).str}"
+    raise _Uncacheable(type(x).__name__)
+
+
+def _aval(x):
+    a = jax.typeof(x)
+    return jax.ShapeDtypeStruct(a.shape, a.dtype, weak_type=bool(getattr(a, "weak_type", False)))

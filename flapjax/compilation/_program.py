@@ -1,0 +1,176 @@
+"""The decorator: an ``equinox.filter_jit`` whose traced program is kept on disk across runs."""
+
+from __future__ import annotations
+
+import functools
+import pickle
+import time
+
+import equinox as eqx
+import jax
+
+from . import _prefetch
+from ._folder import cache_dir
+from ._keys import _aval, _environment, _module_source, _settings, _token, _Uncacheable
+from ._store import _MEMORY, _UNEXPORTABLE, _path, _read, _write
+from ._timings import Timing, _record
+
+
+def program(fn=None, *, name: str | None = None):
+    """``equinox.filter_jit`` whose traced program is kept on disk across runs.
+
+    Array leaves of the arguments are traced (weakly typed ones as strongly typed arrays of
+    their dtype, so that they do not make another program); every other leaf is static, as
+    with ``filter_jit``. Called inside another trace, the function is inlined. Outputs must be
+    pytrees of arrays (equinox Modules included). Every call is timed into
+    :func:`timings` (tracing, compilation and execution apart). ``wrapped.output_shapes(*args)``
+    gives the output's ``ShapeDtypeStruct`` tree without running it, from the stored program
+    (loaded or traced once, and kept for the call), e.g. for a ``jax.pure_callback``.
+
+    Arguments:
+        fn: the function; name: its name in keys and timings (default module.qualname).
+
+    Returns:
+        The wrapped function (``__wrapped__`` is ``fn``).
+    """
+    if fn is None:
+        return functools.partial(program, name=name)
+    label = name or f"{fn.__module__}.{fn.__qualname__}"
+    jitted = eqx.filter_jit(fn)
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
+        if any(isinstance(x, jax.core.Tracer) for x in leaves):
+            return fn(*args, **kwargs)
+        return _call(fn, jitted, label, args, kwargs, leaves, treedef)
+
+    def output_shapes(*args, **kwargs):
+        leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
+        return _output_shapes(fn, jitted, label, args, kwargs, leaves, treedef)
+
+    wrapper.output_shapes = output_shapes
+    return wrapper
+
+
+def _strong(x):
+    """A weakly typed array as a strongly typed one of its dtype (a Python scalar turned array must
+    not make another program than the float64 array it stands for)."""
+    if isinstance(x, jax.Array) and getattr(jax.typeof(x), "weak_type", False):
+        return jax.numpy.asarray(x, x.dtype)
+    return x
+
+
+def _prepare(fn, jitted, label, args, kwargs, leaves, treedef):
+    """The compiled entry of a call, from memory, disk or traced and compiled:
+    ``(args, kwargs, dynamic leaves, (compiled, output tree or None), source, trace_s, compile_s)``."""
+    mask = [eqx.is_array(x) for x in leaves]
+    if any(m and getattr(jax.typeof(x), "weak_type", False) for x, m in zip(leaves, mask)):
+        leaves = [_strong(x) if m else x for x, m in zip(leaves, mask)]
+        args, kwargs = jax.tree_util.tree_unflatten(treedef, leaves)
+    dyn = [x for x, m in zip(leaves, mask) if m]
+    static = [x for x, m in zip(leaves, mask) if not m]
+    avals = [_aval(x) for x in dyn]
+    tree_text = str(treedef)
+    try:
+        if " at 0x" in tree_text or "..." in tree_text:  # a static field whose text does not determine it
+            raise _Uncacheable(label)
+        key = "\n".join([label, tree_text, ";".join(_token(s) for s in static),
+                         ";".join(f"{a.shape}{a.dtype}{'w' if a.weak_type else ''}" for a in avals),
+                         _settings(), _environment(), _module_source(fn)])
+    except _Uncacheable:
+        key = None
+    entry = _MEMORY.get(key) if key is not None else None
+    source, trace_s, compile_s = "memory", 0.0, 0.0
+    if key is not None and _prefetch._USED:
+        _prefetch._note_use(key)
+    if entry is None and key is not None and key in _prefetch._PENDING:
+        entry, compile_s = _prefetch._take_prefetched(key)
+        if entry is not None:
+            source = "prefetched"
+            _MEMORY[key] = entry
+    if entry is None:
+        exported, source, trace_s = None, "uncached", 0.0
+        if key is not None and label not in _UNEXPORTABLE and cache_dir() is not None:
+            exported, source, trace_s = _exported(fn, label, key, treedef, mask, static, avals)
+        t0 = time.perf_counter()
+        if exported is not None:
+            exp, out_tree = exported
+            entry = (jax.jit(exp.call).lower(*avals).compile(), out_tree)
+        else:
+            t_trace = time.perf_counter()
+            lowered = jitted.lower(*args, **kwargs)
+            trace_s = time.perf_counter() - t_trace
+            t0 = time.perf_counter()
+            entry = (lowered.compile(), None)
+        compile_s = time.perf_counter() - t0
+        if key is not None:
+            if len(_MEMORY) >= 256:
+                _MEMORY.pop(next(iter(_MEMORY)))
+            _MEMORY[key] = entry
+    return args, kwargs, dyn, entry, source, trace_s, compile_s
+
+
+def _call(fn, jitted, label, args, kwargs, leaves, treedef):
+    args, kwargs, dyn, (compiled, out_tree), source, trace_s, compile_s = _prepare(fn, jitted, label, args, kwargs,
+                                                                                  leaves, treedef)
+    t0 = time.perf_counter()
+    if out_tree is not None:
+        out = jax.tree_util.tree_unflatten(out_tree, jax.block_until_ready(compiled(*dyn)))
+    else:
+        out = jax.block_until_ready(compiled(*args, **kwargs))
+    _record(Timing(label, source, trace_s, compile_s, time.perf_counter() - t0))
+    return out
+
+
+def _output_shapes(fn, jitted, label, args, kwargs, leaves, treedef):
+    """The output's ``jax.ShapeDtypeStruct`` tree without running: the call's program is prepared (loaded or
+    traced and compiled, and kept for the call that follows); a program that is not exported is traced
+    by ``jax.eval_shape``."""
+    args, kwargs, dyn, (compiled, out_tree), source, trace_s, compile_s = _prepare(fn, jitted, label, args, kwargs,
+                                                                                  leaves, treedef)
+    _record(Timing(label, source, trace_s, compile_s, 0.0))
+    if out_tree is None:
+        return jax.eval_shape(fn, *args, **kwargs)
+    return jax.tree_util.tree_unflatten(out_tree, [jax.ShapeDtypeStruct(o.shape, o.dtype) for o in
+                                                   jax.tree_util.tree_leaves(compiled.out_info)])
+
+
+def _exported(fn, label, key, treedef, mask, static, avals):
+    """``((Exported, output tree) or None, source, trace seconds)``: from the disk cache, else
+    traced (and stored). The exported program returns the output's leaves; the output tree is
+    kept beside it (pickled, with equinox's MISSING sentinel kept as the one object)."""
+    path = _path(key)
+    if path is not None and path.exists():
+        got = _read(path, key)
+        if got is not None:
+            return got, "disk", 0.0
+    out_tree = {}
+
+    def flat(*dyn):
+        it_d, it_s = iter(dyn), iter(static)
+        a, k = jax.tree_util.tree_unflatten(treedef, [next(it_d) if m else next(it_s) for m in mask])
+        leaves, out_tree["tree"] = jax.tree_util.tree_flatten(fn(*a, **k))
+        return leaves
+
+    t0 = time.perf_counter()
+    try:
+        exp = jax.export.export(jax.jit(flat))(*avals)
+        payload = bytes(exp.serialize()) if path is not None else None
+    except Exception as e:  # host callbacks, non-array outputs, ...: compile in-process instead
+        from ..progress import debug
+
+        debug(f"compilation: {label} is not exportable ({type(e).__name__}: {str(e)[:120]}); not cached")
+        _UNEXPORTABLE.add(label)
+        return None, "uncached", 0.0
+    trace_s = time.perf_counter() - t0
+    tree = out_tree["tree"]
+    if path is not None:
+        try:
+            tree_bytes = pickle.dumps(tree)
+            ok = pickle.loads(tree_bytes) == tree
+        except Exception:
+            ok = False
+        if ok:
+            _write(path, key, tree_bytes, payload)
+    return (exp, tree), "traced", trace_s
