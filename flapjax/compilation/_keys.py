@@ -11,14 +11,20 @@ import jax
 import numpy as np
 
 
+def _sources() -> tuple[Path, list[Path]]:
+    """The flapjax package folder and every Python source in it (all of them are in every key)."""
+    pkg = Path(__file__).resolve().parents[1]
+    return pkg, sorted(pkg.rglob("*.py"))
+
+
 @functools.cache
 def _environment() -> str:
     """The part of every key that is fixed for the process: sources, versions, backend, settings."""
     from importlib import metadata
 
     h = hashlib.sha256()
-    pkg = Path(__file__).resolve().parents[1]  # every flapjax source
-    for f in sorted(pkg.rglob("*.py")):
+    pkg, files = _sources()
+    for f in files:
         h.update(str(f.relative_to(pkg)).encode())
         h.update(f.read_bytes())
     versions = []

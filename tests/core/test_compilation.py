@@ -130,3 +130,15 @@ def test_no_cache_switch(tmp_path):
     _check(out, 1.0)
     assert out["cache"] is None and out["sources"] == ["uncached", "uncached"] and not err
     assert not (tmp_path / "programs").exists()
+
+
+def test_every_flapjax_source_is_in_the_key():
+    import flapjax
+    from flapjax.compilation._keys import _sources
+
+    pkg, files = _sources()
+    root = Path(flapjax.__file__).resolve().parent
+    assert pkg == root
+    names = {f.relative_to(root).as_posix() for f in files}
+    assert {"__init__.py", "hover/_model.py", "vehicle/__init__.py", "compilation/_keys.py"} <= names
+    assert names == {f.relative_to(root).as_posix() for f in root.rglob("*.py")}
