@@ -210,25 +210,29 @@ _CHECKED = {"body_mass": ("body_mass",), "fixed": ("body_mass", "air_density", "
 """``[design] check_parameters`` -> the sensitivities checked (None: all, the insignificant ones not re-solved)."""
 
 
+_CHECK_STEP = 1e-4
+"""The sensitivity check's relative step h / |θ| (at 1e-3 the stroke limit's truncation error was 1.8e-4)."""
+
+
 def _sensitivity_check(problem, res, s) -> dict:
     """The envelope sensitivities dP*/dθ against central differences (h = 1e-4 |θ|) of the optimum re-solved by
     chord KKT Newton from the polished optimum with its active set and blocks
     (:func:`flapjax.optimize.check_sensitivities`); skipped for an unverified optimum (a full re-solve
     does not re-converge to 1e-4)."""
     which = s["check_parameters"]
-    method = ("central differences (h = 1e-4 |θ|) of the re-solved optimum: chord KKT Newton from the polished optimum "
-              "with its active set (flapjax.optimize.reoptimized_value)")
+    step = f"{_CHECK_STEP:.0e}".replace("e-0", "e-")  # 1e-4
+    method = (f"central differences (h = {step} |θ|) of the re-solved optimum: chord KKT Newton from the polished "
+              "optimum with its active set (flapjax.optimize.reoptimized_value)")
     if not res.verified:
         return {"parameters": which, "max_rel_error": None, "method": method,
                 "skipped": "the optimum is not a verified KKT point (the polish did not verify)"}
     names = _CHECKED[which]
-    theta = opt.parameter_values(problem)
-    total = len(names) if names is not None else sum(abs(d * theta[n] / res.objective) >= 1e-6
-                                                     for n, d in res.sensitivities.items())
+    least = opt.SIGNIFICANT_ELASTICITY if names is None else None  # "all": the insignificant ones are listed only
+    total = len(names) if names is not None else sum(abs(e) >= least for e in opt.elasticities(problem, res).values())
     t0 = time.perf_counter()
     with progress(total=total, desc="sensitivity check", unit="parameter") as pb:
-        chk = opt.check_sensitivities(problem, res, rel_step=1e-4, names=names, steps=int(s["polish_steps"]),
-                                      min_elasticity=1e-6 if names is None else None, progress=pb.update)
+        chk = opt.check_sensitivities(problem, res, rel_step=_CHECK_STEP, names=names, steps=int(s["polish_steps"]),
+                                      min_elasticity=least, progress=pb.update)
     out = dict(chk, parameters=which, method=method, wall_s=time.perf_counter() - t0)
     if "body_mass" in chk["entries"]:
         out["body_mass_W_per_gram"] = chk["entries"]["body_mass"]["autodiff"] * 1e-3

@@ -117,6 +117,18 @@ def _perturb(problem, name, h):
     return jax.tree_util.tree_unflatten(treedef, leaves)
 
 
+SIGNIFICANT_ELASTICITY = 1e-6
+"""|θ/F* dF*/dθ| below this: a sensitivity that does not matter (an inactive limit or bound, zero by
+complementarity); :func:`check_sensitivities` reports no relative error for it."""
+
+
+def elasticities(problem: AbstractProblem, result: Result) -> dict:
+    """``{name: θ/F* dF*/dθ}`` of every sensitivity of ``result`` (the relative change of the optimum
+    per relative change of θ)."""
+    values = parameter_values(problem)
+    return {name: ad * values[name] / result.objective for name, ad in result.sensitivities.items()}
+
+
 def check_sensitivities(problem: AbstractProblem, result: Result, rel_step: float = 1e-4, names=None, *,
                         steps: int = 12, min_elasticity: float | None = None, progress=None) -> dict:
     """Central differences of the re-solved optimum F*(θ ± h) for each sensitivity.
@@ -132,17 +144,18 @@ def check_sensitivities(problem: AbstractProblem, result: Result, rel_step: floa
 
     Returns:
         ``{"entries": {name: {"autodiff", "finite_difference", "rel_error", "elasticity_error"}},
-        "max_rel_error"`` (over entries with |elasticity| ≥ 1e-6), ``"max_elasticity_error"``, ``"checked"``
-        (entries re-solved), ``"rel_step"``}.
+        "max_rel_error"`` (over entries with |elasticity| ≥ :data:`SIGNIFICANT_ELASTICITY`),
+        ``"max_elasticity_error"``, ``"checked"`` (entries re-solved), ``"rel_step"``}.
     """
     values = parameter_values(problem)
     F0 = result.objective
+    elastic = elasticities(problem, result)
     entries, rels, els = {}, [], []
     for name, ad in result.sensitivities.items():
         if names is not None and name not in names:
             continue
         theta = values[name]
-        elasticity = ad * theta / F0
+        elasticity = elastic[name]
         if min_elasticity is not None and abs(elasticity) < min_elasticity:
             entries[name] = {"autodiff": ad, "finite_difference": None, "rel_error": None, "elasticity_error": None,
                              "elasticity": elasticity}
@@ -152,7 +165,7 @@ def check_sensitivities(problem: AbstractProblem, result: Result, rel_step: floa
         fm = reoptimized_value(_perturb(problem, name, -h), result, steps)[0]
         fd = (fp - fm) / (2 * h)
         el_err = abs(fd - ad) * abs(theta) / abs(F0)
-        significant = abs(elasticity) >= 1e-6
+        significant = abs(elasticity) >= SIGNIFICANT_ELASTICITY
         rel = abs(fd - ad) / max(abs(ad), 1e-300)
         entries[name] = {"autodiff": ad, "finite_difference": fd, "rel_error": rel if significant else None,
                          "elasticity_error": el_err, "elasticity": elasticity}
