@@ -10,7 +10,7 @@ import enum
 
 import jax.numpy as jnp
 
-__all__ = ["Status", "status_names", "count_status", "combine"]
+__all__ = ["Status", "status_names", "count_status", "combine", "cut_runs"]
 
 
 class Status(enum.IntEnum):
@@ -44,3 +44,30 @@ def combine(*codes):
     for c in codes[1:]:
         out = jnp.maximum(out, jnp.asarray(c, dtype=jnp.int32))
     return out
+
+
+def cut_runs(statuses, states: dict, steps: dict, n: int) -> list[dict]:
+    """Per-row runs of a batched stepped simulation, each cut after its first failed step.
+
+    Arguments:
+        statuses: [b, n] status after each step (a failed step holds the state, so what follows is not a run).
+        states: name -> [b, n + 1, ...] (the state before each step and after the last).
+        steps: name -> [b, n, ...] (one entry per step).
+        n: steps simulated.
+
+    Returns:
+        b dicts: each ``states`` entry up to and including the state after the last kept step, each ``steps``
+        entry up to it, and ``status`` (that of the last kept step; ``OK`` for no step).
+    """
+    import numpy as np
+
+    sts = np.asarray(statuses)
+    runs = []
+    for i in range(sts.shape[0]):
+        bad = np.flatnonzero(sts[i] != Status.OK)
+        k = int(bad[0]) + 1 if bad.size else int(n)
+        run = {name: np.asarray(a)[i, :k + 1] for name, a in states.items()}
+        run.update({name: np.asarray(a)[i, :k] for name, a in steps.items()})
+        run["status"] = int(sts[i, k - 1]) if k else int(Status.OK)
+        runs.append(run)
+    return runs

@@ -20,7 +20,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..compilation import program
-from ..status import Status
+from ..status import Status, cut_runs
 
 __all__ = ["PERTURBATIONS", "clip_controls", "feedback", "closed_loop", "hover_closed_loop", "scaled_error",
            "recovery_metrics", "linear_prediction_error", "basin", "random_directions"]
@@ -188,13 +188,7 @@ def hover_closed_loop(p, x_star, u_star, K, P, X0, n_beats: int, lo: float, hi: 
     out = map_row_chunks(lambda X: _hover_scan(*shared, jnp.asarray(X, f), *static), np.asarray(X0, float), parts,
                          prepare=lambda X: _hover_scan.output_shapes(*shared, jnp.asarray(X, f), *static))
     xs, us, urs, sats, sts = out
-    runs = []
-    for i in range(xs.shape[0]):
-        bad = np.flatnonzero(sts[i] != Status.OK)
-        n = int(bad[0]) + 1 if bad.size else int(n_beats)
-        runs.append(dict(x=xs[i, :n + 1], u=us[i, :n], u_raw=urs[i, :n], saturated=sats[i, :n].astype(bool),
-                         status=int(sts[i, n - 1]) if n else int(Status.OK)))
-    return runs
+    return cut_runs(sts, {"x": xs}, {"u": us, "u_raw": urs, "saturated": sats.astype(bool)}, int(n_beats))
 
 
 def basin(p, x_star, u_star, K, P, scale_r, directions, sizes, n_beats: int, lo: float, hi: float, *,

@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..compilation import program
-from ..status import Status
+from ..status import Status, cut_runs
 from ._hover import crank_shift, state_scale
 from ._model import VehicleParams
 from ._wingbeat import wingbeat
@@ -168,13 +168,7 @@ def vehicle_closed_loop(p: VehicleParams, y_star, u_star, T, K, Y0, n_beats: int
     f = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
     out = _scan(p, f(y_star), f(u_star), f(T), f(K), f(Y0), int(n_beats), f(voltage_max), int(steps))
     ys, us, sats, sts = (np.asarray(a) for a in out)
-    runs = []
-    for i in range(ys.shape[0]):
-        bad = np.flatnonzero(sts[i] != Status.OK)
-        n = int(bad[0]) + 1 if bad.size else int(n_beats)
-        runs.append(dict(y=ys[i, :n + 1], u=us[i, :n], saturated=sats[i, :n].astype(bool),
-                         status=int(sts[i, n - 1]) if n else int(Status.OK)))
-    return runs
+    return cut_runs(sts, {"y": ys}, {"u": us, "saturated": sats.astype(bool)}, int(n_beats))
 
 
 def vehicle_recovery_metrics(run: dict, y_star, u_star, sx, su, *, fraction: float = 0.01) -> dict:
