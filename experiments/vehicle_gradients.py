@@ -22,7 +22,6 @@ import argparse
 import sys
 import time
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -53,15 +52,9 @@ def main() -> int:
     if lc.status != 0:
         return 1
 
-    def params(theta):
-        d = p.drive
-        d = eqx.tree_at(lambda d_: (d_.spring_N_m_rad, d_.gear.ratio), d,
-                        (d.spring_N_m_rad * theta[0], d.gear.ratio * theta[1]))
-        return eqx.tree_at(lambda q: (q.drive, q.body.wing_length), p, (d, p.body.wing_length * theta[2]))
-
     def solved(theta):
         """The power of the re-solved cycle."""
-        return vh.hover_power(params(theta), lc.y_star, lc.u_star, lc.period_s, steps=steps)[0]
+        return vh.hover_power(vh.scale_design(p, *theta), lc.y_star, lc.u_star, lc.period_s, steps=steps)[0]
 
     one, h, names = jnp.ones(3), a.rel_step, ("K_s", "N_g", "span")
     t0 = time.perf_counter()
@@ -76,7 +69,7 @@ def main() -> int:
 
     # Floquet multipliers: d|lambda| by eigenvector perturbation, dA by autodiff through the re-solved cycle
     def monodromy(theta):
-        q = params(theta)
+        q = vh.scale_design(p, *theta)
         y, u, T, _ = vh.hover_solution(q, lc.y_star, lc.u_star, lc.period_s, steps=steps)
         return jax.jacfwd(lambda y_: vh.wingbeat(q, y_, u, T, steps=steps)[0])(y)
 

@@ -21,6 +21,7 @@ from ._drive import Direct, Drive, FourBar, drive_potential, motor_torque, refle
 from ._model import (
     N_STATES,
     VehicleParams,
+    scale_design,
     aero_loads,
     bias_forces,
     energy,
@@ -46,7 +47,7 @@ __all__ = [
     # drive trains
     "Direct", "FourBar", "Drive", "stroke_map", "motor_torque", "drive_potential", "reflected_inertia",
     # model
-    "VehicleParams", "N_STATES", "hover_coordinates", "passive_pitch", "kinetic_energy", "potential_energy",
+    "VehicleParams", "N_STATES", "scale_design", "hover_coordinates", "passive_pitch", "kinetic_energy", "potential_energy",
     "energy", "mass_matrix", "bias_forces", "aero_loads", "evaluate",
     # waveforms
     "split_cosine", "voltage_cosine", "voltage_levels", "voltage",

@@ -108,6 +108,19 @@ N_STATES = 16
 """State length without inductance: y = [q (8), q_dot (8)]; 18 with the two currents appended."""
 
 
+def scale_design(p: VehicleParams, spring=1.0, gear_ratio=1.0, span=1.0) -> VehicleParams:
+    """``p`` with the spring K_s, the gear ratio N_g and the wing span (length) multiplied by these
+    factors: a differentiable map from relative design changes to parameters (e.g. for gradients
+    of the hover power or the Floquet multipliers with respect to K_s, N_g and the span).
+
+    Returns:
+        a :class:`VehicleParams` (both wings' drives alike).
+    """
+    d = p.drive
+    d = eqx.tree_at(lambda t: (t.spring_N_m_rad, t.gear.ratio), d, (d.spring_N_m_rad * spring, d.gear.ratio * gear_ratio))
+    return eqx.tree_at(lambda q: (q.drive, q.body.wing_length), p, (d, p.body.wing_length * span))
+
+
 def hover_coordinates(p: VehicleParams, q, qd):
     """The hover coordinates of a vehicle state, and the stroke maps' derivatives.
 

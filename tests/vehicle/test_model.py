@@ -221,14 +221,8 @@ def test_gradient_of_electrical_power_matches_central_differences():
     autodiff through the integration equals central differences (relative step 1e-4) of the same
     discrete map (100 fixed steps: the derivative of the discretisation, so no accuracy is needed)."""
 
-    def params(theta):
-        d = FREE.drive
-        d = eqx.tree_at(lambda d_: (d_.spring_N_m_rad, d_.gear.ratio), d,
-                        (d.spring_N_m_rad * theta[0], d.gear.ratio * theta[1]))
-        return eqx.tree_at(lambda p_: (p_.drive, p_.body.wing_length), FREE, (d, FREE.body.wing_length * theta[2]))
-
     def power(theta):
-        return jnp.sum(vh.wingbeat(params(theta), Y_FREE, U_FREE, T_FREE, steps=100)[1]["electrical"]) / T_FREE
+        return jnp.sum(vh.wingbeat(vh.scale_design(FREE, *theta), Y_FREE, U_FREE, T_FREE, steps=100)[1]["electrical"]) / T_FREE
 
     one, h, E = jnp.ones(3), 1e-4, jnp.eye(3)
     jvp = jax.jit(lambda t, v: jax.jvp(power, (t,), (v,)))  # one program: the values and the tangents
@@ -269,3 +263,13 @@ def test_lumped_aero_from_config(tmp_path):
     assert float(w.inertia_kg_m2) == pytest.approx(m * S**2 / 3, rel=1e-14)
     assert float(damping_coefficient(w, p.lumped_air)) == pytest.approx(
         rho * float(drag_coefficient(40.0)) * c * S**4 / 8, rel=1e-14)
+
+
+def test_scale_design_multiplies_spring_gear_and_span_only():
+    q = vh.scale_design(FREE, 2.0, 3.0, 0.5)
+    np.testing.assert_array_equal(q.drive.spring_N_m_rad, 2.0 * np.asarray(FREE.drive.spring_N_m_rad))  # per wing
+    np.testing.assert_array_equal(q.drive.gear.ratio, 3.0 * np.asarray(FREE.drive.gear.ratio))
+    assert float(q.body.wing_length) == 0.5 * float(FREE.body.wing_length)
+    same = eqx.tree_at(lambda t: (t.drive.spring_N_m_rad, t.drive.gear.ratio, t.body.wing_length), q,
+                       (FREE.drive.spring_N_m_rad, FREE.drive.gear.ratio, FREE.body.wing_length))
+    assert all(bool(jnp.all(a == b)) for a, b in zip(jax.tree.leaves(same), jax.tree.leaves(FREE)))
