@@ -116,7 +116,6 @@ def build_vehicle_design(config=None) -> dict:
 def _run_sweep(cfg, problem, seq_groups, limits, out, marks=()) -> dict:
     """The ``[sweep]`` designs (:func:`flapjax.design.sweep_vehicle_designs`): tables, figure and summary entry."""
     from ..chunks import check_folder
-    from ..config import config_hash
     from ..status import Status, status_names
     from ._plots import vehicle_pareto
     from ._sweep import expand, pareto_mask
@@ -134,7 +133,7 @@ def _run_sweep(cfg, problem, seq_groups, limits, out, marks=()) -> dict:
         XX[:, physical.index(VARIABLE_NAMES[key])] = X[:, j]
     cands = weight_candidates(seq_groups, float(c["design"]["log_weight_bound"]), int(sw["lqr_candidates"]), int(sw["seed"]))
     folder = None if out is None else Path(out) / "chunks"
-    key = config_hash({k: v for k, v in c.items() if k not in ("output",)})
+    key = sweep_key(c)
     if folder is not None:
         check_folder(folder, key, X.shape[0], int(sw["chunk_size"]))
     info(f"vehicle sweep: {X.shape[0]} designs over {', '.join(paths)} ({sw['newton_steps']} Newton steps each, "
@@ -204,6 +203,23 @@ def _sweep_study(cfg, problem, seq, sweep, limits, f0, steps, s, wall) -> Study:
                       f"{sm['feasible']} feasible, {sm['pareto']} on the power-rho front"
                       + ("" if best is None else f"; best feasible {best['power_W']:.4g} W at rho {best['spectral_radius']:.3f}"))
     return study
+
+
+_SOLVER_ONLY = ("starts", "seed", "start_spread", "outer", "inner", "random_starts", "derivative_free_evaluations",
+                "check_sensitivities", "check_parameters", "polish", "polish_steps", "kkt_tol")
+"""``[design]`` keys that only steer the co-design's solver and checks: a vehicle sweep's designs do not depend on them."""
+
+
+def sweep_key(values: dict) -> str:
+    """The key of a vehicle sweep's saved chunks: the resolved config without ``[output]``, the
+    ``[design]`` keys of :data:`_SOLVER_ONLY` and ``[sweep] co_design`` (so that changing how the
+    co-design is solved or checked keeps the chunks, and anything else recomputes them)."""
+    from ..config import config_hash
+
+    v = {k: x for k, x in values.items() if k != "output"}
+    v["design"] = {k: x for k, x in v["design"].items() if k not in _SOLVER_ONLY}
+    v["sweep"] = {k: x for k, x in v["sweep"].items() if k != "co_design"}
+    return config_hash(v)
 
 
 _CHECKED = {"body_mass": ("body_mass",), "fixed": ("body_mass", "air_density", "resistance", "torque_constant"), "all": None}

@@ -91,3 +91,25 @@ def test_fourbar_design_vehicle_has_the_link_ratios():
     lo, hi = linkage.transmission_angle_range(lk)
     mu = np.asarray(jax.vmap(lambda b: linkage.transmission_angle(lk, b))(jnp.linspace(0, 2 * np.pi, 721)))
     np.testing.assert_allclose([mu.min(axis=0), mu.max(axis=0)], [lo, hi], atol=1e-4)
+
+
+def test_sweep_chunk_key_ignores_only_the_solver_keys():
+    from flapjax.design._vehicle_study import sweep_key
+
+    base = design.load_vehicle_design_config("configs/vehicle_sweep.toml").values
+    k0 = sweep_key(base)
+
+    def changed(table, key, value):
+        v = {t: (dict(x) if isinstance(x, dict) else x) for t, x in base.items()}
+        v[table][key] = value
+        return sweep_key(v)
+
+    for key, value in [("check_parameters", "all"), ("polish", True), ("starts", 4), ("random_starts", 8),
+                       ("derivative_free_evaluations", 0), ("kkt_tol", 1e-6)]:
+        assert changed("design", key, value) == k0, key
+    assert changed("sweep", "co_design", True) == k0
+    assert changed("output", "samples", 50) == k0
+    for table, key, value in [("design", "quick", True), ("design", "blade_elements", 5), ("design", "steps", 80),
+                              ("design", "log_weight_bound", 2.0), ("sweep", "newton_steps", 6),
+                              ("sweep", "lqr_candidates", 8)]:
+        assert changed(table, key, value) != k0, key
