@@ -118,11 +118,12 @@ def _enable_from_env() -> None:
 
 
 def cache_info(directory=None) -> dict:
-    """Entries and bytes of the cache folder (default: the active or default one)."""
+    """Entries and bytes of the cache folder (default: the active or default one): traced programs
+    (``programs/*.bin``; the prefetch lists beside them are not entries) and compiled ones (``xla/``)."""
     root = Path(directory) if directory is not None else (cache_dir() or default_cache_dir())
     out = {"dir": str(root), "enabled": cache_dir() is not None}
-    for sub in ("programs", "xla"):
-        files = [f for f in (root / sub).glob("*") if f.is_file()] if (root / sub).is_dir() else []
+    for sub, pattern in (("programs", "*.bin"), ("xla", "*")):
+        files = [f for f in (root / sub).glob(pattern) if f.is_file()] if (root / sub).is_dir() else []
         out[sub] = {"entries": len(files), "bytes": int(sum(f.stat().st_size for f in files))}
     return out
 

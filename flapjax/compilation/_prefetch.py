@@ -102,7 +102,10 @@ def prefetched(name: str):
                 del _PENDING[key]
         _USED.remove(used)
         if used and cache_dir() is not None and used != names:
-            with contextlib.suppress(OSError):
-                tmp = manifest.with_suffix(f".tmp{os.getpid()}")
+            tmp = manifest.with_suffix(f".tmp{os.getpid()}")
+            try:
                 tmp.write_text("\n".join(used) + "\n")
                 os.replace(tmp, manifest)
+            except OSError:  # a full or read-only folder: no list this time (the programs' own writes warn)
+                with contextlib.suppress(OSError):
+                    tmp.unlink()

@@ -80,6 +80,9 @@ def test_prefetch_loads_the_last_runs_programs(tmp_path):
     _check(first, 1.0)
     assert first["sources"] == ["traced", "traced"] and not err1
     assert len(list((tmp_path / "programs").glob("*.used"))) == 1  # this run's programs, in order of use
+    from flapjax.compilation import cache_info
+
+    assert cache_info(tmp_path)["programs"]["entries"] == 3  # energy, solve, double: the list is not an entry
     again, err2 = _run(tmp_path, env_extra=pre)
     _check(again, 1.0)
     assert again["sources"] == ["prefetched", "prefetched"] and again["trace_s"] == [0.0, 0.0] and not err2
@@ -142,3 +145,50 @@ def test_every_flapjax_source_is_in_the_key():
     names = {f.relative_to(root).as_posix() for f in files}
     assert {"__init__.py", "hover/_model.py", "vehicle/__init__.py", "compilation/_keys.py"} <= names
     assert names == {f.relative_to(root).as_posix() for f in root.rglob("*.py")}
+
+
+def test_prefetch_list_that_cannot_be_written_is_left_out(tmp_path, monkeypatch):
+    """A failed write of the prefetch list (full or read-only folder) leaves no file and raises nothing."""
+    import jax.numpy as jnp
+
+    from flapjax import compilation
+    from flapjax.compilation._prefetch import _manifest
+
+    previous = compilation.cache_dir()
+    compilation.enable(tmp_path / "cache")  # this process's caches, in a folder of the test's own
+    try:
+        name = "test-unwritable"
+        with compilation.prefetched(name):
+            assert float(_halve(jnp.ones(()) * 3.0)) == 1.5
+        listed = _manifest(name)
+        assert listed.exists()  # a normal block writes its list
+        listed.unlink()
+
+        def fail(self, *a, **k):  # a full disk: part of the file is written, then the write fails
+            with open(self, "w") as f:
+                f.write("partial")
+            raise OSError(28, "No space left on device")
+
+        with monkeypatch.context() as m:
+            m.setattr(Path, "write_text", fail)
+            with compilation.prefetched(name):
+                assert float(_halve(jnp.ones(()) * 5.0)) == 2.5
+        assert not listed.exists() and not list(listed.parent.glob(listed.stem + ".tmp*"))
+    finally:
+        if previous is None:
+            compilation.disable()
+        else:
+            compilation.enable(previous)
+
+
+def _halve_fn(a):
+    return a / 2
+
+
+def _program_halve():
+    from flapjax.compilation import program
+
+    return program(_halve_fn)
+
+
+_halve = _program_halve()
