@@ -11,7 +11,7 @@ from pathlib import Path
 import jax
 
 from ._folder import cache_dir
-from ._store import _MAGIC, _MEMORY, _path, _read
+from ._store import _MEMORY, _path, _read, _stored_key
 
 
 _PENDING: dict = {}  # key -> Future of (compiled, output tree, load seconds) or None, loaded by :func:`prefetched`
@@ -29,18 +29,6 @@ def _note_use(key: str) -> None:
         for used in _USED:
             if path.name not in used:
                 used.append(path.name)
-
-
-def _stored_key(path: Path) -> str | None:
-    """The key a stored program's file names (its header), or ``None``."""
-    try:
-        with open(path, "rb") as f:
-            head = f.read(len(_MAGIC) + 8)
-            if not head.startswith(_MAGIC):
-                return None
-            return f.read(int.from_bytes(head[len(_MAGIC):], "little")).decode()
-    except (OSError, UnicodeDecodeError):
-        return None
 
 
 def _load(path: Path, key: str):

@@ -24,18 +24,32 @@ def _path(key: str) -> Path | None:
     return None if root is None else root / "programs" / (hashlib.sha256(key.encode()).hexdigest() + ".bin")
 
 
+def _header(f) -> str:
+    """The stored key, from a file opened for binary reading at its start (the magic line, the key's
+    length in 8 bytes, the key); the file is left at the checksum that follows."""
+    head = f.read(len(_MAGIC) + 8)
+    if not head.startswith(_MAGIC):
+        raise ValueError("not a flapjax program")
+    return f.read(int.from_bytes(head[len(_MAGIC):], "little")).decode()
+
+
+def _stored_key(path: Path) -> str | None:
+    """The key a stored program's file holds (its header only is read), or ``None``."""
+    try:
+        with open(path, "rb") as f:
+            return _header(f)
+    except (OSError, ValueError):
+        return None
+
+
 def _read(path: Path, key: str):
     try:
-        data = path.read_bytes()
-        if not data.startswith(_MAGIC):
-            raise ValueError("not a flapjax program")
-        pos = len(_MAGIC)
-        n = int.from_bytes(data[pos:pos + 8], "little")
-        stored_key = data[pos + 8:pos + 8 + n].decode()
-        pos += 8 + n
+        with open(path, "rb") as f:
+            stored_key = _header(f)
+            data = f.read()
         if stored_key != key:
             return None  # a hash collision: never serve another program
-        digest, body = data[pos:pos + 32], data[pos + 32:]
+        digest, body = data[:32], data[32:]
         if hashlib.sha256(body).digest() != digest:
             raise ValueError("checksum mismatch")
         m = int.from_bytes(body[:8], "little")
