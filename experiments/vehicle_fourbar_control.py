@@ -108,8 +108,9 @@ def main() -> int:
             continue
         rows.append((*linear_e15(Kt), Kt))
     rows.sort(key=lambda t: t[0])
+    K_scaled = unscale_gain(K, 1 / sx, 1 / su)  # the designed SI gain on the scaled system (the inverse map)
     print(f"  {len(rows)} solved; smallest linear 15-beat error {rows[0][0]:.3g} (designed gain: "
-          f"{linear_e15(np.asarray(unscale_gain(K, 1 / sx, 1 / su)))[0]:.3g}); spectral radii "
+          f"{linear_e15(K_scaled)[0]:.3g}); spectral radii "
           f"{min(t[1] for t in rows):.3f}-{max(t[1] for t in rows):.3f}")
     for e15, rho, Kt in rows[:6]:
         runs = vehicle_closed_loop(p, y, u, T, unscale_gain(Kt, sx, su), y[None] + Z0, 40, vmax, steps=steps)
