@@ -128,7 +128,7 @@ class Field:
         positive: value must be > 0.
         nonnegative: value must be >= 0.
         min, max: inclusive bounds (in SI units).
-        choices: allowed values for ``str`` fields.
+        choices: allowed values for ``str`` and ``int`` fields.
         doc: one-line description for the config reference.
     """
 
@@ -166,6 +166,8 @@ class Field:
         if self.kind is int:
             if isinstance(value, bool) or not isinstance(value, int):
                 raise ConfigError(file, key, f"expected an integer, got {value!r}")
+            if self.choices is not None and value not in self.choices:
+                raise ConfigError(file, key, f"must be one of {list(self.choices)}, got {value!r}")
             return int(self._check(value, file, key))
         x = to_si(value, self.unit, self.si, file=file, key=key)
         return self._check(x, file, key, value)

@@ -64,7 +64,7 @@ from ..optimize import AbstractProblem, Evaluation
 from ..status import Status
 
 __all__ = ["PHYSICAL", "WEIGHT_GROUPS", "FIXED", "VEHICLE_CONSTRAINTS", "VehicleDesignProblem",
-           "vehicle_design_problem", "expand_weights", "sequential_weights"]
+           "vehicle_design_problem", "expand_weights", "weight_groups", "sequential_weights"]
 
 PHYSICAL = {
     "spring.stiffness": "torsion spring K_s [N m/rad]",
@@ -78,15 +78,20 @@ PHYSICAL = {
 }
 """Physical design variables (name: meaning, SI)."""
 
-WEIGHT_GROUPS = {
-    "lqr.q_position": (0, 1, 2),
-    "lqr.q_attitude": (3, 4, 5),
-    "lqr.q_drive": (6, 7),
-    "lqr.q_rates": tuple(range(8, 16)),
-    "lqr.r_voltage": (16, 17, 19, 20),
-    "lqr.r_split": (18, 21),
-}
-"""LQR log-weight groups: name -> indices into theta = (log q [16], log r [6]) of the scaled system."""
+def weight_groups(n_inputs: int = 6) -> dict:
+    """LQR log-weight groups: name -> indices into theta = (log q [16], log r [n_inputs]) of the scaled system.
+
+    The inputs are (left, right) halves whose last entry is the split-cycle sigma; the rest are voltages
+    (amplitude and bias, or the levels).
+    """
+    per = n_inputs // 2
+    volts = tuple(16 + side * per + j for side in (0, 1) for j in range(per - 1))
+    return {"lqr.q_position": (0, 1, 2), "lqr.q_attitude": (3, 4, 5), "lqr.q_drive": (6, 7),
+            "lqr.q_rates": tuple(range(8, 16)), "lqr.r_voltage": volts, "lqr.r_split": (16 + per - 1, 16 + n_inputs - 1)}
+
+
+WEIGHT_GROUPS = weight_groups(6)
+"""The groups of six inputs (cosine waveform; levels with level_count = 2): :func:`weight_groups`."""
 
 FIXED = ("body_mass", "air_density", "resistance", "torque_constant")
 """Fixed physical parameters held as array fields (their sensitivities are reported)."""
@@ -96,10 +101,10 @@ VEHICLE_CONSTRAINTS = ("spectral_radius", "stroke", "voltage", "current")
 the four-bar adds ``transmission``: max |mu - 90 deg| over the crank cycle <= 90 deg - mu_min [rad]."""
 
 
-def expand_weights(w):
-    """Group log-weights (len(WEIGHT_GROUPS)) -> theta [22] = (log q [16], log r [6])."""
-    theta = jnp.zeros(22)
-    for j, idx in enumerate(WEIGHT_GROUPS.values()):
+def expand_weights(w, n_inputs: int = 6):
+    """Group log-weights (len(WEIGHT_GROUPS)) -> theta [16 + n_inputs] = (log q [16], log r [n_inputs])."""
+    theta = jnp.zeros(16 + n_inputs)
+    for j, idx in enumerate(weight_groups(n_inputs).values()):
         theta = theta.at[jnp.asarray(idx)].set(w[j])
     return theta
 
@@ -363,7 +368,8 @@ class VehicleDesignProblem(AbstractProblem):
 
         k = len(self.setup.physical)
         ph = _hover_chain(self.setup, x[:k], self.fixed())
-        rho_s, (rho, lqr_st) = lqr_objective(expand_weights(self._weights(x)), ph["A"], ph["B"], self.rho_sharpness)
+        rho_s, (rho, lqr_st) = lqr_objective(expand_weights(self._weights(x), ph["B"].shape[1]), ph["A"], ph["B"],
+                                         self.rho_sharpness)
         lim = self.limits
         vpk = peak_voltage(self.setup.base.value, ph["u"])
         ks = self.peak_sharpness

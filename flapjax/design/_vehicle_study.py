@@ -268,7 +268,7 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
         ``sensitivities``, ``evaluations``, ``wall_s``, ``status``, ``baseline_sequential``,
         ``baseline_derivative_free``, ``hover``, ``sensitivity_check``, ``random_starts``.
     """
-    from ._vehicle_design import WEIGHT_GROUPS, _outputs_at, sequential_weights
+    from ._vehicle_design import WEIGHT_GROUPS, _outputs_at, sequential_weights, weight_groups
 
     t_all = time.perf_counter()
     bar = progress(total=6, desc="vehicle co-design", unit="stage")
@@ -300,7 +300,8 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
     # start 0 of the co-design is the sequential design itself: its LQR weights as group means (log), clipped
     theta = np.log(np.concatenate([np.asarray(seq_lqr["q"]), np.asarray(seq_lqr["r"])]))
     for j, name in enumerate(problem.weight_names):
-        x_seq[k + j] = np.clip(np.mean(theta[list(WEIGHT_GROUPS[name])]), -s["log_weight_bound"], s["log_weight_bound"])
+        x_seq[k + j] = np.clip(np.mean(theta[list(weight_groups(p.n_inputs)[name])]), -s["log_weight_bound"],
+                               s["log_weight_bound"])
     seq_info = problem.info(x_seq)
     rule = ("the configured linkage (flapjax linkage, J_design), N_g and wing as given; then LQR weights optimised on "
             "that vehicle (flapjax.vehicle.vehicle_lqr)" if problem.setup.fourbar else

@@ -32,7 +32,7 @@ from ._model import (
     passive_pitch,
     potential_energy,
 )
-from ._waveform import split_cosine, voltage, voltage_cosine, voltage_levels
+from ._waveform import input_names, split_cosine, voltage, voltage_cosine, voltage_levels
 from ._wingbeat import DEFAULT_STEPS, INTEGRALS, cycle, trajectory, vehicle_map, wingbeat
 from ._hover import (CONTROL_NAMES, FREE_DEFAULT, LEVEL_CONTROL_NAMES, NEUTRAL_STATES, VehicleLimitCycle,
                      controls_to_u, crank_shift, find_vehicle_limit_cycle, neutral_directions, peak_voltage,
@@ -50,7 +50,7 @@ __all__ = [
     "VehicleParams", "N_STATES", "scale_design", "hover_coordinates", "passive_pitch", "kinetic_energy", "potential_energy",
     "energy", "mass_matrix", "bias_forces", "aero_loads", "evaluate",
     # waveforms
-    "split_cosine", "voltage_cosine", "voltage_levels", "voltage",
+    "split_cosine", "voltage_cosine", "voltage_levels", "voltage", "input_names",
     # one wingbeat
     "INTEGRALS", "DEFAULT_STEPS", "wingbeat", "cycle", "vehicle_map", "trajectory",
     # hover

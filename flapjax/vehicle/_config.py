@@ -76,6 +76,8 @@ _TABLES = {
         "level_mean": Field(float, 3.5, unit="V", doc="levels: mean level (V_d + V_u) / 2 (initial guess)"),
         "level_split": Field(float, 1.0, unit="V", doc="levels: V_d - V_u (held)"),
         "level_width": Field(float, 0.02, positive=True, doc="levels: tanh switch width / period"),
+        "level_count": Field(int, 2, choices=(2, 4, 6, 8, 10, 12),
+                             doc="levels: voltage levels per motor and wingbeat (half per stroke; hover uses one per half)"),
         "pitch_width": Field(float, 20.0, unit="rad/s", positive=True,
                              doc="passive pitch switch width w in tanh(phi_dot / w) (~0.14 of the peak stroke rate)"),
         "steps": Field(int, 160, positive=True, doc="Tsit5 steps per period"),
@@ -160,7 +162,8 @@ def vehicle_params_from_config(cfg):
                   stop_angle_rad=st["angle"], stop_stiffness_N_m_rad=st["stiffness"], stop_width_rad=st["width"])
     lumped = c["aero"]["model"] == "lumped"
     return VehicleParams(body=body, drive=drive, pitch_width_rad_s=wf["pitch_width"], level_width=wf["level_width"],
-                         waveform="levels" if fourbar else "cosine", aero=c["aero"]["model"],
+                         waveform="levels" if fourbar else "cosine", level_count=wf["level_count"],
+                         aero=c["aero"]["model"],
                          lumped_wing=lumped_wing(c["wing"]) if lumped else None,
                          lumped_air=Aero(c["aero"]["air_density"], c["aero"]["angle_of_attack"]))
 

@@ -1,4 +1,4 @@
-"""Per-wingbeat LQR of the vehicle on its six waveform inputs, over the full 16-dimensional state.
+"""Per-wingbeat LQR of the vehicle on its waveform inputs, over the full 16-dimensional state.
 
 Unlike the hover controller (:mod:`flapjax.control`, which acts on the 8-state quotient and
 leaves x, y, z and yaw neutral), the vehicle's LQR regulates every state, positions and
@@ -44,8 +44,9 @@ SIGMA_RANGE = (0.2, 0.8)
 
 
 def input_scale(p: VehicleParams):
-    """Scale of the six inputs in the LQR weights: 1 V for amplitudes, biases and levels, 0.05 for sigma."""
-    return np.array([1.0, 1.0, 0.05] * 2)
+    """Scale of the inputs in the LQR weights: 1 V for amplitudes, biases and levels, 0.05 for sigma."""
+    per_motor = p.n_inputs // 2
+    return np.array(([1.0] * (per_motor - 1) + [0.05]) * 2)
 
 
 def clip_inputs(p: VehicleParams, u, voltage_max):
@@ -53,14 +54,14 @@ def clip_inputs(p: VehicleParams, u, voltage_max):
 
     cosine: |bias| <= V_max, 0 <= A <= V_max - |bias| (so |V| <= V_max), attitude first: where an
     amplitude is over its limit, both are lowered by the excess (the difference dA, the roll input, is
-    kept; lift gives way), then each is clipped; levels: |V_d|, |V_u| <= V_max.
+    kept; lift gives way), then each is clipped; levels: every |level| <= V_max.
 
     Returns:
-        (u clipped [6], saturated: whether any limit was active).
+        (u clipped [p.n_inputs], saturated: whether any limit was active).
     """
-    u = jnp.reshape(jnp.asarray(u, jnp.float64), (2, 3))
+    u = jnp.reshape(jnp.asarray(u, jnp.float64), (2, -1))
     vm = jnp.asarray(voltage_max, jnp.float64)
-    sig = jnp.clip(u[:, 2], *SIGMA_RANGE)
+    sig = jnp.clip(u[:, -1], *SIGMA_RANGE)
     if p.waveform == "cosine":
         b = jnp.clip(u[:, 1], -vm, vm)
         # attitude first: lower both amplitudes together (keeping dA, the roll input) before clipping each
@@ -68,7 +69,7 @@ def clip_inputs(p: VehicleParams, u, voltage_max):
         a = jnp.clip(u[:, 0] - over, 0.0, vm - jnp.abs(b))
         c = jnp.stack([a, b, sig], axis=1)
     else:
-        c = jnp.stack([jnp.clip(u[:, 0], -vm, vm), jnp.clip(u[:, 1], -vm, vm), sig], axis=1)
+        c = jnp.concatenate([jnp.clip(u[:, :-1], -vm, vm), sig[:, None]], axis=1)
     return c.reshape(-1), jnp.any(jnp.abs(c - u) > 1e-12)
 
 
@@ -100,7 +101,7 @@ def vehicle_lqr(A, B, sx, su, *, design: bool = True, starts: int = 4, steps: in
     """LQR gain of the vehicle's per-wingbeat map, identity weights or designed weights.
 
     Arguments:
-        A, B: dP/dy [16, 16], dP/du [16, 6] (SI); sx, su: state and input scales;
+        A, B: dP/dy [16, 16], dP/du [16, m] (SI); sx, su: state and input scales;
         design: optimise the diagonal weights (minimum closed-loop spectral radius,
             :func:`flapjax.control.design_weights`) or keep identity weights;
         starts, steps, rounds, lr, bound, seed: the weight design (:func:`flapjax.control.weight_options`).
@@ -189,7 +190,7 @@ def vehicle_recovery_metrics(run: dict, y_star, u_star, sx, su, *, fraction: flo
     k = int(above[-1] + 1) if above.size else 0
     reached = k < len(rel) and run["status"] == Status.OK
     du = np.asarray(run["u"]) - np.asarray(u_star)[None]
-    volt = np.abs(du.reshape(-1, 2, 3)[:, :, :2]) if du.size else np.zeros(1)
+    volt = np.abs(du.reshape(du.shape[0], 2, -1)[:, :, :-1]) if du.size else np.zeros(1)  # all but sigma
     return dict(wingbeats_to_1pct=k if reached else None, max_period_change=0.0,
                 max_input_change=float(np.max(np.abs(du) / np.asarray(su))) if du.size else 0.0,
                 max_voltage_change_V=float(np.max(volt)), saturated=bool(np.any(run["saturated"])),

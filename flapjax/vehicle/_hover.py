@@ -73,21 +73,28 @@ _FREE_STATES = np.array([i for i in range(16) if i not in NEUTRAL_STATES])
 
 
 def controls_to_u(p: VehicleParams, k):
-    """Control coordinates k = (T, c [6]) -> (u [6] = [left 3, right 3] of :mod:`._waveform`, T)."""
+    """Control coordinates k = (T, c [6]) -> (u [p.n_inputs] = [left, right] of :mod:`._waveform`, T).
+
+    levels: (V_m, V_s, sigma) -> V_d = V_m + V_s / 2 on each of the downstroke's level_count / 2 levels,
+    V_u = V_m - V_s / 2 on the upstroke's.
+    """
     T, c = k[0], k[1:7]
     mean, d = c[:3], c[3:6]
     L, R = mean - 0.5 * d, mean + 0.5 * d
-    if p.waveform == "levels":  # (V_m, V_s, sigma) -> (V_d, V_u, sigma)
-        L = jnp.stack([L[0] + 0.5 * L[1], L[0] - 0.5 * L[1], L[2]])
-        R = jnp.stack([R[0] + 0.5 * R[1], R[0] - 0.5 * R[1], R[2]])
+    if p.waveform == "levels":
+        h = p.level_count // 2
+        L, R = (jnp.concatenate([jnp.full(h, m[0] + 0.5 * m[1]), jnp.full(h, m[0] - 0.5 * m[1]), m[2:3]])
+                for m in (L, R))
     return jnp.concatenate([L, R]), T
 
 
 def u_to_controls(p: VehicleParams, u, T):
-    """Inverse of :func:`controls_to_u`: (u [6], T) -> k [7]."""
-    u = jnp.reshape(jnp.asarray(u, jnp.float64), (2, 3))
+    """Inverse of :func:`controls_to_u` (levels: V_d, V_u the means of each half's levels): (u, T) -> k [7]."""
+    u = jnp.reshape(jnp.asarray(u, jnp.float64), (2, -1))
     if p.waveform == "levels":
-        u = jnp.stack([0.5 * (u[:, 0] + u[:, 1]), u[:, 0] - u[:, 1], u[:, 2]], axis=1)
+        h = p.level_count // 2
+        vd, vu = jnp.mean(u[:, :h], axis=1), jnp.mean(u[:, h:2 * h], axis=1)
+        u = jnp.stack([0.5 * (vd + vu), vd - vu, u[:, -1]], axis=1)
     mean, d = 0.5 * (u[0] + u[1]), u[1] - u[0]
     return jnp.concatenate([jnp.atleast_1d(jnp.asarray(T, jnp.float64)), mean, d])
 
@@ -108,11 +115,11 @@ def state_scale(p: VehicleParams, T):
 
 
 def peak_voltage(p: VehicleParams, u):
-    """Largest |V| of the waveform per motor [2] (cosine: |bias| + |A|; levels: max(|V_d|, |V_u|))."""
-    u = jnp.reshape(jnp.asarray(u), (2, 3))
+    """Largest |V| of the waveform per motor [2] (cosine: |bias| + |A|; levels: the largest |level|)."""
+    u = jnp.reshape(jnp.asarray(u), (2, -1))
     if p.waveform == "cosine":
         return jnp.abs(u[:, 1]) + jnp.abs(u[:, 0])
-    return jnp.maximum(jnp.abs(u[:, 0]), jnp.abs(u[:, 1]))
+    return jnp.max(jnp.abs(u[:, :-1]), axis=1)
 
 
 def neutral_directions(y_star):
@@ -202,7 +209,7 @@ def _jacobians(p, y, u, T, steps):
 
 
 def vehicle_jacobians(p: VehicleParams, y, u, T, steps: int):
-    """The Poincare map with its Jacobians: (P(y, u) [16], dP/dy [16, 16], dP/du [16, 6], status), jitted.
+    """The Poincare map with its Jacobians: (P(y, u) [16], dP/dy [16, 16], dP/du [16, p.n_inputs], status), jitted.
 
     For the four-bar, P includes the crank's 2 pi turn (subtract :func:`crank_shift` for the fixed point).
     """
@@ -215,7 +222,7 @@ class VehicleLimitCycle:
     """A hovering limit cycle of the vehicle (host-side results, SI).
 
     Attributes:
-        y_star: state at the waveform's start [16]; u_star: waveform inputs [6] (left 3, right 3);
+        y_star: state at the waveform's start [16]; u_star: waveform inputs [p.n_inputs] (left, right);
         controls: the seven control coordinates k = (T, c); period_s: T.
         free: indices of the solved control coordinates; names: :data:`CONTROL_NAMES` or
             :data:`LEVEL_CONTROL_NAMES`.
@@ -311,7 +318,7 @@ def find_vehicle_limit_cycle(p: VehicleParams, u0, T0, *, free=None, steps: int 
     """The hovering limit cycle of the vehicle (module docstring).
 
     Arguments:
-        p: parameters (free body: ``clamped=False``); u0: initial waveform inputs [6]; T0: initial
+        p: parameters (free body: ``clamped=False``); u0: initial waveform inputs [p.n_inputs]; T0: initial
             (or given) period [s]; free: indices into :data:`CONTROL_NAMES` of the four solved
             coordinates (default :data:`FREE_DEFAULT`); steps: Tsit5 steps per period;
             settle: clamped periods for the initial drive state; rtol, atol, max_steps: Newton;
@@ -399,7 +406,7 @@ def hover_solution(p: VehicleParams, y_star, u_star, T, *, free=None, steps: int
     Arguments: as :func:`find_vehicle_limit_cycle` (``y_star``, ``u_star``, ``T`` from a solved one).
 
     Returns:
-        (y(0) [16], u [6], T, status int32: OK, or NOT_CONVERGED / the integrator's).
+        (y(0) [16], u [p.n_inputs], T, status int32: OK, or NOT_CONVERGED / the integrator's).
     """
     free = _free_set(p, free)
     prob = _Shooting(p, int(steps), free)

@@ -76,7 +76,8 @@ class VehicleParams(eqx.Module):
         level_width: tanh width of the ``"levels"`` waveform's switches, as a fraction of the period.
         aero: ``"blade"`` or ``"lumped"`` (static). clamped: body fixed in space (static).
         inductance: armature currents as states (static). waveform: ``"cosine"`` or ``"levels"``
-            (static, :mod:`._waveform`).
+            (static, :mod:`._waveform`). level_count: voltage levels per motor and wingbeat of the
+            ``"levels"`` waveform (static, even: half in the downstroke, half in the upstroke).
     """
 
     body: hover.HoverParams = eqx.field(default_factory=hover.HoverParams)
@@ -89,6 +90,7 @@ class VehicleParams(eqx.Module):
     clamped: bool = eqx.field(static=True, default=False)
     inductance: bool = eqx.field(static=True, default=False)
     waveform: str = eqx.field(static=True, default="cosine")
+    level_count: int = eqx.field(static=True, default=2)
 
     def __check_init__(self):
         if self.aero not in ("blade", "lumped"):
@@ -97,11 +99,18 @@ class VehicleParams(eqx.Module):
             raise ValueError("aero='lumped' needs lumped_wing (a flapjax.actuator.Wing)")
         if self.waveform not in ("cosine", "levels"):
             raise ValueError(f"waveform must be 'cosine' or 'levels', got {self.waveform!r}")
+        if self.level_count < 2 or self.level_count % 2:
+            raise ValueError(f"level_count must be even and >= 2, got {self.level_count!r}")
 
     @property
     def n_states(self) -> int:
         """Length of the state y = [q (8), q_dot (8), currents (2) with inductance]."""
         return 18 if self.inductance else 16
+
+    @property
+    def n_inputs(self) -> int:
+        """Length of the waveform inputs u: 6 (cosine), 2 (level_count + 1) (levels; :mod:`._waveform`)."""
+        return 2 * (self.level_count + 1) if self.waveform == "levels" else 6
 
 
 N_STATES = 16

@@ -33,22 +33,21 @@ README_FILES = {
 
 
 def initial_waveform(p, values: dict):
-    """The limit-cycle solve's start from a resolved vehicle config: (u0 [6], T0 [s], free coordinates).
+    """The limit-cycle solve's start from a resolved vehicle config: (u0 [p.n_inputs], T0 [s], free coordinates).
 
     Cosine waveform (direct drive): ``[waveform]`` amplitude, bias and split-cycle for both motors; levels
-    (four-bar): V_d, V_u = level_mean +- level_split / 2 and the split-cycle. ``free``: :data:`FREE_DEFAULT`'s
+    (four-bar): V_d, V_u = level_mean +- level_split / 2 on each half's levels and the split-cycle. ``free``: :data:`FREE_DEFAULT`'s
     for the waveform (the period too where ``drive.free_frequency``).
     """
-    from ._hover import FREE_DEFAULT
+    from ._hover import FREE_DEFAULT, controls_to_u
 
     wf, dr = values["waveform"], values["drive"]
     T0 = 1.0 / dr["frequency"]
     if p.waveform == "cosine":
         u0 = np.array([wf["amplitude"], wf["bias"], wf["split_cycle"]] * 2)
         return u0, T0, FREE_DEFAULT["cosine_free_T" if dr["free_frequency"] else "cosine"]
-    u0 = np.array([wf["level_mean"] + wf["level_split"] / 2, wf["level_mean"] - wf["level_split"] / 2,
-                   wf["split_cycle"]] * 2)
-    return u0, T0, FREE_DEFAULT["levels"]
+    k0 = np.array([T0, wf["level_mean"], wf["level_split"], wf["split_cycle"], 0.0, 0.0, 0.0])
+    return np.asarray(controls_to_u(p, k0)[0]), T0, FREE_DEFAULT["levels"]
 
 
 def run(config=None) -> Study:
@@ -71,6 +70,7 @@ def run(config=None) -> Study:
     from ._control import (RECOVERY_PERTURBATIONS, input_scale, vehicle_closed_loop, vehicle_lqr,
                            vehicle_recovery_metrics)
     from ._hover import find_vehicle_limit_cycle, state_scale, vehicle_floquet
+    from ._waveform import input_names
 
     cfg = resolve("vehicle", config)
     c = cfg.values
@@ -136,8 +136,7 @@ def run(config=None) -> Study:
         "frequency_hz": lc.frequency_hz,
         "period_s": T,
         "u_star": lc.u_star,
-        "u_names": ["V_d_L", "V_u_L", "sigma_L", "V_d_R", "V_u_R", "sigma_R"] if p.waveform == "levels"
-        else ["A_L", "bias_L", "sigma_L", "A_R", "bias_R", "sigma_R"],
+        "u_names": input_names(p),
         "controls": dict(zip(lc.names, lc.controls.tolist())),
         "free": [lc.names[i] for i in lc.free],
         "x_star": lc.y_star,

@@ -78,7 +78,7 @@ def wingbeat(p: VehicleParams, y0, u, T, *, steps: int = DEFAULT_STEPS, rtol: fl
     """Integrate one drive period from the waveform's start, with the cycle integrals.
 
     Arguments:
-        p: parameters; y0: state at t = 0 [16] ([18] with inductance); u: waveform inputs [6];
+        p: parameters; y0: state at t = 0 [16] ([18] with inductance); u: waveform inputs [p.n_inputs];
         T: period [s]; steps: fixed Tsit5 steps; rtol: adaptive stepping with this rtol = atol
             instead (None: fixed); pitch: optional t -> (beta [2], beta_dot [2]) prescribed
             pitch law; adjoint: ``"forward"`` (jvp/jacfwd) or ``"reverse"`` (grad).

@@ -186,6 +186,59 @@ def test_waveforms():
     np.testing.assert_allclose(lv(0.0), lv(T), atol=1e-14)
 
 
+def test_multi_level_waveform():
+    """level_count = 4: each level holds at its slot's centre (downstroke [0, sigma T) in two slots, the
+    upstroke in two); equal levels per half reduce to the two-level waveform; the hover coordinates map to
+    V_d on the downstroke's levels and V_u on the upstroke's, and back."""
+    T, sig = 0.05, 0.4
+    u4 = jnp.array([5.0, 3.0, -2.0, 1.0, sig, 4.0, 4.5, 0.5, 1.5, 0.6])
+    lv = lambda t_: vh.voltage_levels(t_, u4, T, 0.001)  # noqa: E731
+    # left slots [0, .2), [.2, .4), [.4, .7), [.7, 1); right [0, .3), [.3, .6), [.6, .8), [.8, 1)
+    for tau, want in ((0.1, [5.0, 4.0]), (0.35, [3.0, 4.5]), (0.65, [-2.0, 0.5]), (0.9, [1.0, 1.5])):
+        np.testing.assert_allclose(lv(tau * T), want, atol=1e-12)
+    np.testing.assert_allclose(lv(0.0), lv(T), atol=1e-14)
+    t = jnp.linspace(0.0, T, 301)
+    two = jax.vmap(lambda t_: vh.voltage_levels(t_, jnp.array([5.0, -2.0, sig, 4.0, 1.0, 0.6]), T, 0.01))(t)
+    four = jax.vmap(lambda t_: vh.voltage_levels(t_, jnp.array([5.0, 5.0, -2.0, -2.0, sig, 4.0, 4.0, 1.0, 1.0, 0.6]),
+                                                 T, 0.01))(t)
+    np.testing.assert_allclose(four, two, atol=1e-12)
+    p8 = vh.VehicleParams(waveform="levels", level_count=8)
+    assert p8.n_inputs == 18 and len(vh.input_names(p8)) == 18 and vh.input_names(p8)[4] == "V_u1_L"
+    k = jnp.array([T, 3.5, 1.0, 0.5, 0.2, -0.1, 0.02])  # V_m, V_s, sigma and their right-minus-left
+    u8, T8 = vh.controls_to_u(p8, k)
+    L, R = np.asarray(u8).reshape(2, 9)
+    np.testing.assert_allclose(L, [3.4 + 0.5 * 1.05] * 4 + [3.4 - 0.5 * 1.05] * 4 + [0.49], atol=1e-14)
+    np.testing.assert_allclose(R, [3.6 + 0.5 * 0.95] * 4 + [3.6 - 0.5 * 0.95] * 4 + [0.51], atol=1e-14)
+    np.testing.assert_allclose(vh.u_to_controls(p8, u8, T8), k, atol=1e-14)
+    np.testing.assert_allclose(vh.peak_voltage(p8, u8), [3.4 + 0.525, 3.6 + 0.475], atol=1e-14)
+    clipped, sat = vh.clip_inputs(p8, jnp.asarray(u8).at[2].set(9.0).at[17].set(0.95), 8.0)
+    assert bool(sat) and float(clipped[2]) == 8.0 and float(clipped[17]) == 0.8
+    np.testing.assert_array_equal(vh.input_scale(p8), [1.0] * 8 + [0.05] + [1.0] * 8 + [0.05])
+    with pytest.raises(ValueError, match="level_count"):
+        vh.VehicleParams(waveform="levels", level_count=3)
+
+
+def test_multi_level_map_reduces_to_two_levels():
+    """The four-bar's Poincare map with 8 levels at V_d, ..., V_u equals the 2-level one, and by the chain
+    rule dP/dV_d (2 levels) is the sum of dP/dV_d1..d4 (8 levels), each of which moves the map."""
+    p2 = vh.VehicleParams(drive=vh.Drive(transmission=vh.FourBar(LINKAGE), spring_N_m_rad=0.0), waveform="levels")
+    p8 = vh.VehicleParams(drive=p2.drive, waveform="levels", level_count=8)
+    T = 0.05
+    k = jnp.array([T, 3.6, 1.0, 0.5, 0.1, 0.0, 0.0])
+    y0 = jnp.zeros(16).at[14:16].set(2 * jnp.pi / T)
+    f2 = jax.jit(lambda y, u: vh.wingbeat(p2, y, u, T, steps=60)[0])
+    f8 = jax.jit(lambda y, u: vh.wingbeat(p8, y, u, T, steps=60)[0])
+    u2, u8 = vh.controls_to_u(p2, k)[0], vh.controls_to_u(p8, k)[0]
+    np.testing.assert_allclose(f8(y0, u8), f2(y0, u2), rtol=1e-11, atol=1e-11)
+    B2 = np.asarray(jax.jacfwd(f2, argnums=1)(y0, u2))
+    B8 = np.asarray(jax.jacfwd(f8, argnums=1)(y0, u8))
+    for side in (0, 1):
+        np.testing.assert_allclose(B8[:, 9 * side:9 * side + 4].sum(1), B2[:, 3 * side], rtol=1e-8, atol=1e-9)
+        np.testing.assert_allclose(B8[:, 9 * side + 4:9 * side + 8].sum(1), B2[:, 3 * side + 1], rtol=1e-8, atol=1e-9)
+        np.testing.assert_allclose(B8[:, 9 * side + 8], B2[:, 3 * side + 2], rtol=1e-8, atol=1e-9)
+    assert np.min(np.linalg.norm(B8[:, [j for j in range(18) if j % 9 != 8]], axis=0)) > 1e-6
+
+
 # --------------------------------------------------------------------------- free flight: energy, gradients, jit
 
 FREE = vh.VehicleParams(drive=vh.Drive(friction_N_m=2e-5, inductance_H=2e-3, stop_angle_rad=1.1,

@@ -98,7 +98,8 @@ def test_config_error_one_line(tmp_path, capsys):
     """A bad combination or value is a one-line error naming the file and key, exit code 2, no output folder."""
     for text, key in (('[drive]\nkind = "fourbar"\nfree_frequency = false\n', "drive.free_frequency"),
                       ('[motor]\nvoltage_max = "-3 V"\n', "motor.voltage_max"),
-                      ('[spring]\nstiffness = "2 m"\n', "spring.stiffness")):
+                      ('[spring]\nstiffness = "2 m"\n', "spring.stiffness"),
+                      ('[waveform]\nlevel_count = 3\n', "waveform.level_count")):
         bad = tmp_path / "bad.toml"
         bad.write_text(text)
         capsys.readouterr()
