@@ -1,4 +1,4 @@
-"""Why the four-bar vehicle's LQR does not recover a 5° pitch within 15 wingbeats (issue 13), measured.
+"""How fast the four-bar vehicle's LQR recovers a 5° pitch, and what limits it (issue 13), measured.
 
 Run:  .venv/bin/python experiments/vehicle_fourbar_control.py RUN [--config configs/vehicle_fourbar.toml]
       [--samples 3000]
@@ -9,8 +9,10 @@ Prints, for the three perturbations of the study (5° pitch, 5° roll, 1 cm alti
   * the linear closed loop z_{k+1} = (A - B K) z_k of the designed gain: the scaled error after k beats
     and the states that carry it, and the slowest closed-loop modes;
   * small to large pitch perturbations on the nonlinear model against that linear prediction;
-  * a random search over diagonal LQR weights (scipy.linalg.solve_discrete_are) for the smallest linear
-    error after 15 beats, and the nonlinear recoveries (40 beats) of the six best weightings.
+  * a random search over diagonal LQR weights (scipy.linalg.solve_discrete_are; |log q|, |log r| within the
+    config's ``lqr.log_weight_bound``) for the smallest linear error after 15 beats, and the nonlinear
+    recoveries (40 beats) of the six best weightings.
+Works for any ``waveform.level_count`` (the shipped four-bar: 8 levels per motor).
 Public API only.
 """
 
@@ -97,11 +99,12 @@ def main() -> int:
         return float(np.max(np.linalg.norm(np.linalg.matrix_power(Ac, 15) @ Z0t.T, axis=0)
                             / np.linalg.norm(Z0t, axis=1))), float(np.max(np.abs(np.linalg.eigvals(Ac))))
 
-    print(f"random search over {a.samples} diagonal weightings (|log q|, |log r| <= 3):")
+    bound = float(c["lqr"]["log_weight_bound"])
+    print(f"random search over {a.samples} diagonal weightings (|log q|, |log r| <= {bound:g}):")
     rng = np.random.default_rng(a.seed)
     rows = []
     for _ in range(a.samples):
-        q, r = np.exp(rng.uniform(-3, 3, At.shape[0])), np.exp(rng.uniform(-3, 3, Bt.shape[1]))
+        q, r = np.exp(rng.uniform(-bound, bound, At.shape[0])), np.exp(rng.uniform(-bound, bound, Bt.shape[1]))
         try:
             Kt = gain(q, r)
         except (np.linalg.LinAlgError, ValueError):
