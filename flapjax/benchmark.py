@@ -145,7 +145,7 @@ def run_benchmarks(cases=CASES, *, quick: bool = False, repeat: int = 3, scipy_p
 
 
 def _vehicle(repeat):
-    """The vehicle's Poincare map with its Jacobians dP/d(y, u) (22 forward tangents), on the shipped
+    """The vehicle's Poincare map with its Jacobians dP/d(y, u, T) (23 forward tangents), on the shipped
     direct-drive config at its hover waveform (cold: compile + first call; warm: the median)."""
     import jax.numpy as jnp
 

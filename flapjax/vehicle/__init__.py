@@ -4,14 +4,14 @@ Chain: drive trains (:class:`Drive`: :class:`flapjax.actuator.Motor`, :class:`fl
 friction, spring, stroke stops, and the map s -> phi, :class:`Direct` or :class:`FourBar`) ->
 :class:`VehicleParams` (the :mod:`flapjax.hover` body, one drive per wing, blade-element or lumped
 aero, passive pitch, optionally clamped) -> equations of motion (:func:`evaluate`, Lagrangian of
-the hover body pulled back through the drive maps) -> voltage waveforms of the six inputs u
-(:func:`voltage`) -> one drive period with its energy integrals (:func:`wingbeat`, :func:`cycle`,
+the hover body pulled back through the drive maps) -> voltage waveforms of the inputs u
+(:func:`voltage`: six for the cosine, 2 (level_count + 1) for the levels) -> one drive period with its energy integrals (:func:`wingbeat`, :func:`cycle`,
 :func:`trajectory`) and the Poincare map on the full state (:func:`vehicle_map`).
 
 Hover and control: the hovering limit cycle by shooting on the voltage waveform
 (:func:`find_vehicle_limit_cycle`, :class:`VehicleLimitCycle`), its Floquet multipliers
-(:func:`vehicle_floquet`), the full-state per-wingbeat LQR on the six waveform inputs
-(:func:`vehicle_lqr`) and its nonlinear closed loop (:func:`vehicle_closed_loop`); the study
+(:func:`vehicle_floquet`), the full-state per-wingbeat LQR on the waveform inputs (and
+optionally the period; :func:`vehicle_lqr`) and its nonlinear closed loop (:func:`vehicle_closed_loop`); the study
 :func:`run` (``flapjax vehicle``) on the config kind ``vehicle`` (:func:`load_config`).
 
 State y = [x, y, z, roll, pitch, yaw, s_L, s_R, their rates (8), (i_L, i_R with inductance)].

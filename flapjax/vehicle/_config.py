@@ -91,6 +91,9 @@ _TABLES = {
         "design": Field(bool, True, doc="optimise the LQR weights (else identity weights)"),
         **_reuse(_CONTROL["optimiser"], starts=4, steps=100, rounds=5, learning_rate=0.1, seed=0),
         "log_weight_bound": Field(float, 3.0, positive=True, doc="box |log q|, |log r| <= this"),
+        "period_input": Field(bool, False, doc="the waveform period is one more per-wingbeat input (T_k = T - K_T dy)"),
+        "period_change_max": Field(float, 0.2, positive=True, max=0.5,
+                                   doc="|T_k / T - 1| <= this in the closed loop (with period_input)"),
     },
     "recovery": {
         "wingbeats": Field(int, 40, positive=True, doc="closed-loop wingbeats per perturbation"),

@@ -12,6 +12,12 @@ problem on the optimisation core, on the non-dimensional system: states / :func:
 inputs / :func:`input_scale`). :func:`stabilizability` reports, by the PBH test, any mode with
 |lambda| >= 1 that the inputs cannot reach (then no gain makes every multiplier < 1).
 
+With ``lqr.period_input`` the waveform's period is one more per-wingbeat input (B gains the column
+dP/dT, K a row): T_k = T - K_T (y_k - y*), held within ``lqr.period_change_max`` of T, as the hover
+controller's period change (``max_period_change`` in the recoveries). On the four-bar it moves the
+crank's phase against the waveform and the lift directly, which the voltage levels do only through
+the crank's speed.
+
 The nonlinear closed loop (:func:`vehicle_closed_loop`) is a ``lax.scan`` over the wingbeats,
 vmapped over the initial states, with the inputs clipped to the motor's voltage limit
 (:func:`clip_inputs`).
@@ -43,10 +49,12 @@ SIGMA_RANGE = (0.2, 0.8)
 """Split-cycle limits of the closed loop."""
 
 
-def input_scale(p: VehicleParams):
-    """Scale of the inputs in the LQR weights: 1 V for amplitudes, biases and levels, 0.05 for sigma."""
+def input_scale(p: VehicleParams, period=None):
+    """Scale of the inputs in the LQR weights: 1 V for amplitudes, biases and levels, 0.05 for sigma, and,
+    given the ``period`` T [s] (the period as an input, last), 0.05 T."""
     per_motor = p.n_inputs // 2
-    return np.array(([1.0] * (per_motor - 1) + [0.05]) * 2)
+    su = ([1.0] * (per_motor - 1) + [0.05]) * 2
+    return np.array(su + ([0.05 * float(period)] if period is not None else []))
 
 
 def clip_inputs(p: VehicleParams, u, voltage_max):
@@ -136,40 +144,52 @@ def vehicle_lqr(A, B, sx, su, *, design: bool = True, starts: int = 4, steps: in
 
 
 @program
-def _scan(p, y_star, u_star, T, K, Y0, n_beats: int, voltage_max, steps: int):
+def _scan(p, y_star, u_star, T, K, Y0, n_beats: int, voltage_max, period_change_max, steps: int):
     shift = crank_shift(p)
+    m = u_star.shape[0]
+    K_u, K_T = K[:m], (K[m] if K.shape[0] > m else jnp.zeros(K.shape[1]))
 
     def one(y0):
         def beat(carry, _):
             y, st = carry
-            ur = u_star - K @ (y - y_star)
+            ur = u_star - K_u @ (y - y_star)
             u, sat = clip_inputs(p, ur, voltage_max)
-            y1, _, s = wingbeat(p, y, u, T, steps=steps)
+            Tr = T - K_T @ (y - y_star)
+            Tk = jnp.clip(Tr, T * (1.0 - period_change_max), T * (1.0 + period_change_max))
+            sat = sat | (jnp.abs(Tk - Tr) > 1e-15 * T)
+            y1, _, s = wingbeat(p, y, u, Tk, steps=steps)
             y1 = y1 - shift
             s = jnp.where(jnp.all(jnp.isfinite(y1)), s, jnp.int32(Status.UNSTABLE))
             live = st == Status.OK
             y2 = jnp.where(live, y1, y)
             st1 = jnp.where(live, jnp.maximum(st, s), st).astype(jnp.int32)
-            return (y2, st1), (y2, u, sat, st1)
+            return (y2, st1), (y2, u, Tk / T - 1.0, sat, st1)
 
-        _, (ys, us, sats, sts) = jax.lax.scan(beat, (y0, jnp.int32(Status.OK)), None, length=n_beats)
-        return jnp.concatenate([y0[None], ys]), us, sats, sts
+        _, (ys, us, dTs, sats, sts) = jax.lax.scan(beat, (y0, jnp.int32(Status.OK)), None, length=n_beats)
+        return jnp.concatenate([y0[None], ys]), us, dTs, sats, sts
 
     return jax.vmap(one)(Y0)
 
 
 def vehicle_closed_loop(p: VehicleParams, y_star, u_star, T, K, Y0, n_beats: int, voltage_max: float, *,
-                        steps: int) -> list[dict]:
+                        steps: int, period_change_max: float = 0.2) -> list[dict]:
     """The nonlinear per-wingbeat closed loop from a batch of initial states, in one program.
 
+    Arguments:
+        K: the gain [m, 16] on the m waveform inputs, or [m + 1, 16] whose last row moves the waveform's
+            period too: T_k = T - K_T (y_k - y*), held within T (1 +- ``period_change_max``)
+            (``lqr.period_input``; the crank's phase and the lift follow the period directly).
+
     Returns:
-        a list (one per row of Y0) of dicts ``y`` [N+1, 16] (the crank's turns removed), ``u`` [N, 6]
-        (applied), ``saturated`` [N], ``status`` (worst; a run stops at its first failed wingbeat).
+        a list (one per row of Y0) of dicts ``y`` [N+1, 16] (the crank's turns removed), ``u`` [N, m]
+        (applied), ``period_change`` [N] (T_k / T - 1), ``saturated`` [N], ``status`` (worst; a run stops
+        at its first failed wingbeat).
     """
     f = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
-    out = _scan(p, f(y_star), f(u_star), f(T), f(K), f(Y0), int(n_beats), f(voltage_max), int(steps))
-    ys, us, sats, sts = (np.asarray(a) for a in out)
-    return cut_runs(sts, {"y": ys}, {"u": us, "saturated": sats.astype(bool)}, int(n_beats))
+    out = _scan(p, f(y_star), f(u_star), f(T), f(K), f(Y0), int(n_beats), f(voltage_max), f(period_change_max),
+                int(steps))
+    ys, us, dTs, sats, sts = (np.asarray(a) for a in out)
+    return cut_runs(sts, {"y": ys}, {"u": us, "period_change": dTs, "saturated": sats.astype(bool)}, int(n_beats))
 
 
 def vehicle_recovery_metrics(run: dict, y_star, u_star, sx, su, *, fraction: float = 0.01) -> dict:
@@ -179,7 +199,7 @@ def vehicle_recovery_metrics(run: dict, y_star, u_star, sx, su, *, fraction: flo
 
     Returns:
         dict ``wingbeats_to_1pct`` (beats until the error stays below ``fraction`` of the initial;
-        None if not within the run), ``max_period_change`` (0: the frequency is held),
+        None if not within the run), ``max_period_change`` (max |T_k / T - 1|; 0 where the period is held),
         ``max_input_change`` (max |u_k - u*| / su), ``max_voltage_change_V``, ``saturated``,
         ``saturated_beats``, ``final_error`` (relative), ``errors`` [N+1].
     """
@@ -191,7 +211,8 @@ def vehicle_recovery_metrics(run: dict, y_star, u_star, sx, su, *, fraction: flo
     reached = k < len(rel) and run["status"] == Status.OK
     du = np.asarray(run["u"]) - np.asarray(u_star)[None]
     volt = np.abs(du.reshape(du.shape[0], 2, -1)[:, :, :-1]) if du.size else np.zeros(1)  # all but sigma
-    return dict(wingbeats_to_1pct=k if reached else None, max_period_change=0.0,
+    dT = np.asarray(run.get("period_change", np.zeros(0)))
+    return dict(wingbeats_to_1pct=k if reached else None, max_period_change=float(np.max(np.abs(dT))) if dT.size else 0.0,
                 max_input_change=float(np.max(np.abs(du) / np.asarray(su))) if du.size else 0.0,
                 max_voltage_change_V=float(np.max(volt)), saturated=bool(np.any(run["saturated"])),
                 saturated_beats=int(np.sum(run["saturated"])), final_error=float(rel[-1]), errors=rel)

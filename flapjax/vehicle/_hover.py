@@ -200,16 +200,17 @@ def _settle(p, y0, u, T, n, steps):
 
 @program
 def _jacobians(p, y, u, T, steps):
-    def f(y_, u_):
-        y1, _, st = wingbeat(p, y_, u_, T, steps=steps)
+    def f(y_, u_, T_):
+        y1, _, st = wingbeat(p, y_, u_, T_, steps=steps)
         return y1, (y1, st)
 
-    (A, B), (y1, st) = jax.jacfwd(f, argnums=(0, 1), has_aux=True)(y, u)
-    return y1, A, B, st
+    (A, B, BT), (y1, st) = jax.jacfwd(f, argnums=(0, 1, 2), has_aux=True)(y, u, T)
+    return y1, A, B, BT, st
 
 
 def vehicle_jacobians(p: VehicleParams, y, u, T, steps: int):
-    """The Poincare map with its Jacobians: (P(y, u) [16], dP/dy [16, 16], dP/du [16, p.n_inputs], status), jitted.
+    """The Poincare map with its Jacobians, jitted: (P(y, u, T) [16], dP/dy [16, 16], dP/du [16, p.n_inputs],
+    dP/dT [16] (the waveform period as an input), status).
 
     For the four-bar, P includes the crank's 2 pi turn (subtract :func:`crank_shift` for the fixed point).
     """
@@ -380,9 +381,9 @@ def vehicle_floquet(p: VehicleParams, y_star, u_star, T, steps: int) -> dict:
     Returns:
         dict ``multipliers`` [16] complex by decreasing modulus; ``neutral`` [16] bool (the four
         nearest 1, belonging to x, y, z, yaw); ``neutral_residual`` max |A v - v| over the
-        symmetry generators (:func:`neutral_directions`); ``A`` = dP/dy, ``B`` = dP/du.
+        symmetry generators (:func:`neutral_directions`); ``A`` = dP/dy, ``B`` = dP/du, ``B_period`` = dP/dT.
     """
-    _, A, B, _ = vehicle_jacobians(p, y_star, u_star, T, steps)
+    _, A, B, BT, _ = vehicle_jacobians(p, y_star, u_star, T, steps)
     A = np.asarray(A)
     lam = np.linalg.eigvals(A)
     lam = lam[np.argsort(-np.abs(lam), kind="stable")]
@@ -390,7 +391,7 @@ def vehicle_floquet(p: VehicleParams, y_star, u_star, T, steps: int) -> dict:
     neutral[np.argsort(np.abs(lam - 1.0), kind="stable")[:4]] = True
     V = neutral_directions(y_star)
     return dict(multipliers=lam, neutral=neutral, neutral_residual=float(np.max(np.abs(V @ A.T - V))), A=A,
-                B=np.asarray(B))
+                B=np.asarray(B), B_period=np.asarray(BT))
 
 
 

@@ -2,7 +2,8 @@
 
 ``flapjax vehicle`` runs :func:`run`: the limit cycle of the motor-driven vehicle
 (:func:`flapjax.vehicle.find_vehicle_limit_cycle`), the multipliers of its Poincare map, the
-per-wingbeat LQR on the six waveform inputs over all 16 states (:func:`flapjax.vehicle.vehicle_lqr`),
+per-wingbeat LQR on the waveform inputs (with ``lqr.period_input`` the period too) over all 16 states
+(:func:`flapjax.vehicle.vehicle_lqr`),
 the nonlinear recoveries from a nose-down pitch, a roll and an altitude offset, and the figures.
 """
 
@@ -91,11 +92,13 @@ def run(config=None) -> Study:
     found = lc.status in (Status.OK, Status.CANNOT_HOVER)
     fl = vehicle_floquet(p, lc.y_star, lc.u_star, T, steps) if found else None
     bar.update(1)
-    sx, su = np.asarray(state_scale(p, T)), input_scale(p)
+    cc = c["lqr"]
+    with_T = bool(cc["period_input"])
+    sx, su = np.asarray(state_scale(p, T)), input_scale(p, T if with_T else None)
     lqr, recovery, runs = None, [], {}
     if found:
-        cc = c["lqr"]
-        lqr = vehicle_lqr(fl["A"], fl["B"], sx, su, design=cc["design"], starts=cc["starts"], steps=cc["steps"],
+        B = np.hstack([fl["B"], fl["B_period"][:, None]]) if with_T else fl["B"]
+        lqr = vehicle_lqr(fl["A"], B, sx, su, design=cc["design"], starts=cc["starts"], steps=cc["steps"],
                           rounds=cc["rounds"], lr=cc["learning_rate"], bound=cc["log_weight_bound"], seed=cc["seed"])
     bar.update(1)
     if lqr is not None and lqr["status"] == "ok":
@@ -104,10 +107,11 @@ def run(config=None) -> Study:
         Y0 = np.repeat(lc.y_star[None], len(names), axis=0)
         for i, name in enumerate(names):
             Y0[i, RECOVERY_PERTURBATIONS[name][0]] += rc[name]
-        sims = vehicle_closed_loop(p, lc.y_star, lc.u_star, T, lqr["K"], Y0, int(rc["wingbeats"]), vmax, steps=steps)
+        sims = vehicle_closed_loop(p, lc.y_star, lc.u_star, T, lqr["K"], Y0, int(rc["wingbeats"]), vmax, steps=steps,
+                                   period_change_max=cc["period_change_max"])
         for i, name in enumerate(names):
             idx = RECOVERY_PERTURBATIONS[name][0]
-            met = vehicle_recovery_metrics(sims[i], lc.y_star, lc.u_star, sx, su)
+            met = vehicle_recovery_metrics(sims[i], lc.y_star, lc.u_star, sx, su[:len(lc.u_star)])
             recovery.append(dict(perturbation=name, size=rc[name], state_index=idx,
                                  wingbeats_to_1pct=met["wingbeats_to_1pct"],
                                  max_period_change=met["max_period_change"],
@@ -175,7 +179,9 @@ def run(config=None) -> Study:
             "stabilizability": lqr["stabilizability"] if lqr else None,
             "closed_loop_eigenvalues": [[float(z.real), float(z.imag)] for z in lqr["eigenvalues"]] if lqr else [],
             "state": "full (16 states: positions, heading and drive states included)",
-            "weights_on": "states / state_scale, inputs / (1 V, 1 V, 0.05)",
+            "inputs": input_names(p) + (["T"] if with_T else []),
+            "weights_on": "states / state_scale, inputs / (1 V per voltage, 0.05 per sigma"
+                          + (", 0.05 T for the period)" if with_T else ")"),
             "recovery": recovery,
         },
         "status": status,
@@ -198,8 +204,9 @@ def run(config=None) -> Study:
                 + (f"  pitch: {pr['wingbeats_to_1pct']} beats to 1 %" if pr else ""))
     return Study(kind="vehicle", title="flapjax vehicle: motor-driven hovering robot", summary=summary, config=cfg,
                  status=status, headline=headline, figures=figures, readme=dict(README_FILES),
-                 files={"jacobians.json": {"dP_dy": fl["A"], "dP_du": fl["B"], "x_star": lc.y_star,
-                                           "u_star": lc.u_star, "period_s": T, "steps": steps}} if fl else {},
+                 files={"jacobians.json": {"dP_dy": fl["A"], "dP_du": fl["B"], "dP_dT": fl["B_period"],
+                                           "x_star": lc.y_star, "u_star": lc.u_star, "period_s": T,
+                                           "steps": steps}} if fl else {},
                  exempt=("floquet_multipliers", "lqr", "floquet_neutral"),
                  data={"limit_cycle": lc, "floquet": fl, "lqr": lqr, "recoveries": runs, "trajectory": tr,
                        "params": p})

@@ -239,6 +239,39 @@ def test_multi_level_map_reduces_to_two_levels():
     assert np.min(np.linalg.norm(B8[:, [j for j in range(18) if j % 9 != 8]], axis=0)) > 1e-6
 
 
+def test_period_input_jacobian_and_closed_loop():
+    """lqr.period_input: dP/dT of vehicle_jacobians equals a central difference of the map in T; a gain row on
+    the period sets T_k = T - K_T (y - y*) (clipped to period_change_max), and the first beat is the map at that
+    period; a zero period row gives the run of the gain without it, bit for bit."""
+    p = vh.VehicleParams(body=hover.HoverParams(n_segments=4), drive=vh.Drive(spring_N_m_rad=5.83e-3))
+    T, steps = 1.0 / 18.0, 60
+    u = jnp.array([6.0, 0.0, 0.5] * 2)
+    y = jnp.zeros(16).at[14:16].set(-144.0)
+    _, _, _, BT, st = vh.vehicle_jacobians(p, y, u, T, steps)
+    assert int(st) == 0
+    h = 1e-6 * T
+    P = lambda T_: np.asarray(vh.vehicle_map(p, y, u, T_, steps)[0])  # noqa: E731
+    fd = (P(T + h) - P(T - h)) / (2 * h)
+    np.testing.assert_allclose(BT, fd, rtol=1e-6, atol=1e-6 * np.max(np.abs(fd)))
+    K = np.zeros((7, 16))
+    K[6, 2] = -5.0 * T  # T_k = T (1 + 5 dz): +5 % at dz = 1 cm
+    Y0 = np.stack([y, y.at[2].add(0.01)])
+    runs = vh.vehicle_closed_loop(p, y, u, T, K, Y0, 1, 8.0, steps=steps)
+    np.testing.assert_allclose([r["period_change"][0] for r in runs], [0.0, 0.05], atol=1e-15)
+    np.testing.assert_allclose(runs[1]["y"][1], vh.vehicle_map(p, Y0[1], u, 1.05 * T, steps)[0], rtol=1e-12, atol=1e-12)
+    assert not runs[1]["saturated"][0]
+    clipped = vh.vehicle_closed_loop(p, y, u, T, K, Y0, 1, 8.0, steps=steps, period_change_max=0.02)
+    assert clipped[1]["period_change"][0] == pytest.approx(0.02, abs=1e-15) and clipped[1]["saturated"][0]
+    m = vh.vehicle_recovery_metrics(runs[1], y, u, np.ones(16), vh.input_scale(p))
+    assert m["max_period_change"] == pytest.approx(0.05, abs=1e-15)
+    K[6, 2] = 0.0
+    with_row = vh.vehicle_closed_loop(p, y, u, T, K, Y0, 1, 8.0, steps=steps)
+    without = vh.vehicle_closed_loop(p, y, u, T, K[:6], Y0, 1, 8.0, steps=steps)
+    for a, b in zip(with_row, without):
+        np.testing.assert_array_equal(a["y"], b["y"])
+    np.testing.assert_allclose(vh.input_scale(p, T), [1.0, 1.0, 0.05] * 2 + [0.05 * T])
+
+
 # --------------------------------------------------------------------------- free flight: energy, gradients, jit
 
 FREE = vh.VehicleParams(drive=vh.Drive(friction_N_m=2e-5, inductance_H=2e-3, stop_angle_rad=1.1,
