@@ -12,7 +12,8 @@ Prints, for the three perturbations of the study (5° pitch, 5° roll, 1 cm alti
   * a random search over diagonal LQR weights (scipy.linalg.solve_discrete_are; |log q|, |log r| within the
     config's ``lqr.log_weight_bound``) for the smallest linear error after 15 beats, and the nonlinear
     recoveries (40 beats) of the six best weightings.
-Works for any ``waveform.level_count`` (the shipped four-bar: 8 levels per motor).
+Works for any ``waveform.level_count`` and with ``lqr.period_input`` (the shipped four-bar: 8 levels per
+motor and the period).
 Public API only.
 """
 
@@ -50,7 +51,10 @@ def main() -> int:
     p = vh.vehicle_params_from_config(cfg)
     y, u, T = np.array(d["x_star"]), np.array(d["u_star"]), float(d["period_s"])
     A, B, K = np.array(d["dP_dy"]), np.array(d["dP_du"]), np.array(s["lqr"]["K"])
-    sx, su = np.asarray(state_scale(p, T)), np.asarray(input_scale(p))
+    with_T = bool(c["lqr"]["period_input"])  # the period is an input too: B gains dP/dT, K a row
+    if with_T:
+        B = np.hstack([B, np.array(d["dP_dT"])[:, None]])
+    sx, su = np.asarray(state_scale(p, T)), np.asarray(input_scale(p, T if with_T else None))
     vmax, steps = float(c["motor"]["voltage_max"]), int(c["waveform"]["steps"])
     Acl = A - B @ K
     Z0 = np.zeros((len(PERTURBATIONS), A.shape[0]))
@@ -77,7 +81,8 @@ def main() -> int:
     sizes = np.deg2rad([0.01, 0.5, 2.0, 5.0])
     Y0 = np.repeat(y[None], len(sizes), axis=0)
     Y0[:, 4] += sizes
-    runs = vehicle_closed_loop(p, y, u, T, K, Y0, 15, vmax, steps=steps)
+    pmax = float(c["lqr"]["period_change_max"])
+    runs = vehicle_closed_loop(p, y, u, T, K, Y0, 15, vmax, steps=steps, period_change_max=pmax)
     for sz, r in zip(sizes, runs):
         e = np.linalg.norm((r["y"] - y) / sx, axis=1)
         z0 = np.zeros_like(y)
@@ -116,8 +121,9 @@ def main() -> int:
           f"{linear_e15(K_scaled)[0]:.3g}); spectral radii "
           f"{min(t[1] for t in rows):.3f}-{max(t[1] for t in rows):.3f}")
     for e15, rho, Kt in rows[:6]:
-        runs = vehicle_closed_loop(p, y, u, T, unscale_gain(Kt, sx, su), y[None] + Z0, 40, vmax, steps=steps)
-        mets = [vehicle_recovery_metrics(rn, y, u, sx, su) for rn in runs]
+        runs = vehicle_closed_loop(p, y, u, T, unscale_gain(Kt, sx, su), y[None] + Z0, 40, vmax, steps=steps,
+                                   period_change_max=pmax)
+        mets = [vehicle_recovery_metrics(rn, y, u, sx, su[:len(u)]) for rn in runs]
         beats = [m["wingbeats_to_1pct"] for m in mets]
         print(f"  linear e15 {e15:.3g}, rho {rho:.3f}: nonlinear beats to 1 % {beats}, final error "
               f"{['%.2g' % m['final_error'] for m in mets]}, saturated beats {[m['saturated_beats'] for m in mets]}")
