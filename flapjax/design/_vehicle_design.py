@@ -230,7 +230,7 @@ def _chain_jacobian(setup: _Setup, xp, fixed, V):
     n = xp.shape[0]
 
     def f(z):
-        return _physics(setup, z[:n], z[n:])
+        return _physics_jit(setup, z[:n], z[n:])
 
     return jax.vmap(lambda v: jax.jvp(f, (jnp.concatenate([xp, fixed]),), (v,)), in_axes=1, out_axes=(None, -1))(V)
 
@@ -240,7 +240,17 @@ def _chain_jacobian(setup: _Setup, xp, fixed, V):
 # instead of several inlined copies of the chain and its Jacobian (which take minutes each to compile).
 # One Jacobian program serves the gradient in the design variables and the sensitivities to the fixed
 # parameters: its basis V selects which (k = max(n, 4) columns, zero-padded).
-_values_program = program(_physics, name="flapjax.design.vehicle_chain")
+# Both programs call the physics through one inner jit, so that a process that traces both traces the
+# physics' Python once and the Jacobian program transforms its jaxpr (the Jacobian program's trace then
+# takes seconds, not half a minute).
+_physics_jit = jax.jit(_physics, static_argnums=0)
+
+
+def _values(setup: _Setup, xp, fixed):
+    return _physics_jit(setup, xp, fixed)
+
+
+_values_program = program(_values, name="flapjax.design.vehicle_chain")
 _jacobian_program = program(_chain_jacobian, name="flapjax.design.vehicle_chain_jacobian")
 _SHAPES: dict = {}
 

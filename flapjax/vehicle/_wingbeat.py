@@ -86,10 +86,21 @@ def wingbeat(p: VehicleParams, y0, u, T, *, steps: int = DEFAULT_STEPS, rtol: fl
     Returns:
         (y(T), integrals dict of :data:`INTEGRALS`, status int32).
     """
+    return _wingbeat_jit(p, y0, u, T, steps=int(steps), rtol=rtol, pitch=pitch, adjoint=adjoint)
+
+
+def _wingbeat(p, y0, u, T, *, steps, rtol, pitch, adjoint):
     sol, st = _solve(p, y0, u, T, steps, rtol, pitch, adjoint, False)
     z = sol.ys[-1]
     n = y0.shape[0]
     return z[:n], _split(z[n:]), st
+
+
+# An inner jit: every program that integrates a wingbeat (the Newton residual and its Jacobian, the
+# Poincare Jacobians, the closed loop, the co-design chain and its JVPs) traces the Python of the ODE
+# solve once per static setting and shape, then transforms that jaxpr (jvp, vmap) instead of tracing
+# the solve again. The compiled programs are the same (XLA inlines the call).
+_wingbeat_jit = jax.jit(_wingbeat, static_argnames=("steps", "rtol", "pitch", "adjoint"))
 
 
 def _cycle_positional(p, y0, u, T, steps):
