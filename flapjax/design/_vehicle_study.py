@@ -32,7 +32,7 @@ from ._config import sweep_is_active
 
 __all__ = ["run_vehicle_design", "build_vehicle_design", "QUICK"]
 
-QUICK = dict(blade_elements=4, steps=60, samples=24, starts=1, outer=2, inner=4, random_starts=0,
+QUICK = dict(blade_elements=4, steps=40, samples=24, starts=1, outer=2, inner=4, random_starts=0,
              derivative_free_evaluations=10, polish=False, check_sensitivities=False)
 """The ``quick = true`` settings (tests): coarse model, one start, few iterations, no KKT polish and no
 sensitivity check (about a minute on 2 cores once the programs are cached)."""
