@@ -15,7 +15,7 @@ def add_study_arguments(p, kind: str, default: str) -> None:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
 
 
-def run_study(args, command: str, kind: str | None, run, **kwargs) -> int:
+def run_study(args, command: str, kind: str | None, run, overrides: dict | None = None, **kwargs) -> int:
     """Resolve the config and check ``--out`` (both before any compilation), run, save, report.
 
     Arguments:
@@ -23,6 +23,7 @@ def run_study(args, command: str, kind: str | None, run, **kwargs) -> int:
         command: the command name (output folder prefix). kind: the config kind (``None``:
             detected from the file's tables among the design kinds).
         run: ``run(config, **kwargs) -> Study``; it may take ``out`` for resumable chunks.
+        overrides: a table merged over the config last (command-line settings such as ``--quick``).
 
     Returns:
         The exit code: 0, or 1 when the study's status is not ok (unless --allow-failures).
@@ -37,7 +38,7 @@ def run_study(args, command: str, kind: str | None, run, **kwargs) -> int:
 
     if kind is None:
         kind = C.detect_kind(C.load_toml(args.config), args.config, among=design_kinds()) if args.config else "design"
-    cfg = C.load(kind, args.config)
+    cfg = C.load(kind, args.config, overrides)
     out = prepare_out(args.out, command, args.overwrite)
     if getattr(run, "takes_out", False):
         kwargs["out"] = out

@@ -17,6 +17,9 @@ def add_arguments(p):
     from ._runner import add_study_arguments
 
     add_study_arguments(p, "design", "zhang2017.toml (no CONFIG: configs/design.toml)")
+    p.add_argument("--quick", action="store_true",
+                   help="vehicle co-design only: the test settings of [design] quick = true (coarse model, one start, "
+                        "few iterations, no polish or sensitivity check)")
 
 
 # kinds whose study is not ``flapjax.<kind>.run``: kind -> (module, function)
@@ -37,8 +40,17 @@ _run.takes_out = True
 
 def run(args) -> int:
     from ..config import default_config_path
-    from ._runner import run_study
+    from ._runner import design_kinds, run_study
 
     if args.config is None:
         args.config = str(default_config_path("design"))
-    return run_study(args, "design", None, _run)
+    kind, overrides = None, None
+    if args.quick:
+        from .. import config as C
+
+        kind = C.detect_kind(C.load_toml(args.config), args.config, among=design_kinds())
+        if kind != "vehicle_design":
+            raise C.ConfigError(args.config, "design.quick",
+                                f"--quick applies to vehicle co-design configs only (this one is a {kind} config)")
+        overrides = {"design": {"quick": True}}
+    return run_study(args, "design", kind, _run, overrides)

@@ -37,6 +37,24 @@ def test_user_errors_are_one_line(tmp_path, capsys, text, key):
     assert not (tmp_path / "out" / "summary.json").exists()
 
 
+def test_quick_flag(tmp_path, capsys, monkeypatch):
+    seen = {}
+
+    def fake_study(cfg, out=None):
+        seen["quick"] = cfg["design"]["quick"]
+        raise SystemExit(0)  # stop before anything is computed
+
+    fake_study.takes_out = True
+    monkeypatch.setattr(design, "run_vehicle_design", fake_study)
+    with pytest.raises(SystemExit):
+        main(["design", "configs/vehicle_design.toml", "--quick", "--out", str(tmp_path / "a")])
+    assert seen == {"quick": True}
+    assert main(["design", "configs/design.toml", "--quick", "--out", str(tmp_path / "b")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "design.toml" in err[0] and "--quick" in err[0], err
+    assert not (tmp_path / "b").exists()
+
+
 def test_sweep_and_fourbar_configs_resolve_in_si():
     sw = design.load_vehicle_design_config("configs/vehicle_sweep.toml").values["sweep"]
     assert not sw["co_design"] and sw["chunk_size"] == 100
