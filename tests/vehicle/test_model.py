@@ -220,22 +220,30 @@ def test_multi_level_waveform():
 
 def test_multi_level_map_reduces_to_two_levels():
     """The four-bar's Poincare map with 8 levels at V_d, ..., V_u equals the 2-level one, and by the chain
-    rule dP/dV_d (2 levels) is the sum of dP/dV_d1..d4 (8 levels), each of which moves the map."""
+    rule the 2-level map's derivative in V_d (central differences) is the sum of dP/dV_d1..d4 (8 levels,
+    forward mode), likewise V_u and sigma; each level moves the map."""
     p2 = vh.VehicleParams(drive=vh.Drive(transmission=vh.FourBar(LINKAGE), spring_N_m_rad=0.0), waveform="levels")
     p8 = vh.VehicleParams(drive=p2.drive, waveform="levels", level_count=8)
     T = 0.05
     k = jnp.array([T, 3.6, 1.0, 0.5, 0.1, 0.0, 0.0])
     y0 = jnp.zeros(16).at[14:16].set(2 * jnp.pi / T)
-    f2 = jax.jit(lambda y, u: vh.wingbeat(p2, y, u, T, steps=60)[0])
-    f8 = jax.jit(lambda y, u: vh.wingbeat(p8, y, u, T, steps=60)[0])
+    f2 = jax.jit(lambda u: vh.wingbeat(p2, y0, u, T, steps=60)[0])
+
+    @jax.jit
+    def f8_and_jacobian(u):  # one program: the map and its 18 forward tangents
+        f8 = lambda u_: vh.wingbeat(p8, y0, u_, T, steps=60)[0]  # noqa: E731
+        return jax.vmap(lambda v: jax.jvp(f8, (u,), (v,)), in_axes=1, out_axes=(None, -1))(jnp.eye(18))
+
     u2, u8 = vh.controls_to_u(p2, k)[0], vh.controls_to_u(p8, k)[0]
-    np.testing.assert_allclose(f8(y0, u8), f2(y0, u2), rtol=1e-11, atol=1e-11)
-    B2 = np.asarray(jax.jacfwd(f2, argnums=1)(y0, u2))
-    B8 = np.asarray(jax.jacfwd(f8, argnums=1)(y0, u8))
+    P8, B8 = (np.asarray(a) for a in f8_and_jacobian(u8))
+    np.testing.assert_allclose(P8, f2(u2), rtol=1e-11, atol=1e-11)
     for side in (0, 1):
-        np.testing.assert_allclose(B8[:, 9 * side:9 * side + 4].sum(1), B2[:, 3 * side], rtol=1e-8, atol=1e-9)
-        np.testing.assert_allclose(B8[:, 9 * side + 4:9 * side + 8].sum(1), B2[:, 3 * side + 1], rtol=1e-8, atol=1e-9)
-        np.testing.assert_allclose(B8[:, 9 * side + 8], B2[:, 3 * side + 2], rtol=1e-8, atol=1e-9)
+        for j, cols in ((0, range(0, 4)), (1, range(4, 8)), (2, [8])):  # V_d, V_u, sigma
+            h = 1e-5  # truncation error ~4e-9 of the largest entry (it falls as h^2 down to here)
+            e = jnp.zeros(6).at[3 * side + j].set(h)
+            fd = (np.asarray(f2(u2 + e)) - np.asarray(f2(u2 - e))) / (2 * h)
+            ad = B8[:, [9 * side + c for c in cols]].sum(1)
+            np.testing.assert_allclose(ad, fd, rtol=1e-6, atol=1e-7 * np.max(np.abs(fd)))
     assert np.min(np.linalg.norm(B8[:, [j for j in range(18) if j % 9 != 8]], axis=0)) > 1e-6
 
 
