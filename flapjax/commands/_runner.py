@@ -37,7 +37,7 @@ def run_study(args, command: str, kind: str | None, run, overrides: dict | None 
     from ..sharding import is_primary
 
     if kind is None:
-        kind = C.detect_kind(C.load_toml(args.config), args.config, among=design_kinds()) if args.config else "design"
+        kind = design_kind(args.config)
     cfg = C.load(kind, args.config, overrides)
     out = prepare_out(args.out, command, args.overwrite)
     if getattr(run, "takes_out", False):
@@ -58,6 +58,13 @@ def run_study(args, command: str, kind: str | None, run, overrides: dict | None 
         return 1
     info(f"wrote {out}")
     return 0
+
+
+def design_kind(path) -> str:
+    """The design kind of the config at ``path``, detected from its tables (``None``: ``design``)."""
+    from .. import config as C
+
+    return C.detect_kind(C.load_toml(path), path, among=design_kinds()) if path else "design"
 
 
 def design_kinds() -> tuple[str, ...]:

@@ -39,18 +39,16 @@ _run.takes_out = True
 
 
 def run(args) -> int:
-    from ..config import default_config_path
-    from ._runner import design_kinds, run_study
+    from ..config import ConfigError, default_config_path
+    from ._runner import design_kind, run_study
 
     if args.config is None:
         args.config = str(default_config_path("design"))
     kind, overrides = None, None
     if args.quick:
-        from .. import config as C
-
-        kind = C.detect_kind(C.load_toml(args.config), args.config, among=design_kinds())
+        kind = design_kind(args.config)
         if kind != "vehicle_design":
-            raise C.ConfigError(args.config, "design.quick",
-                                f"--quick applies to vehicle co-design configs only (this one is a {kind} config)")
+            raise ConfigError(args.config, "design.quick",
+                              f"--quick applies to vehicle co-design configs only (this one is a {kind} config)")
         overrides = {"design": {"quick": True}}
     return run_study(args, "design", kind, _run, overrides)

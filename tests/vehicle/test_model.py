@@ -237,9 +237,9 @@ def test_multi_level_map_reduces_to_two_levels():
     u2, u8 = vh.controls_to_u(p2, k)[0], vh.controls_to_u(p8, k)[0]
     P8, B8 = (np.asarray(a) for a in f8_and_jacobian(u8))
     np.testing.assert_allclose(P8, f2(u2), rtol=1e-11, atol=1e-11)
+    h = 1e-5  # truncation error ~4e-9 of the largest entry (it falls as h^2 down to here)
     for side in (0, 1):
         for j, cols in ((0, range(0, 4)), (1, range(4, 8)), (2, [8])):  # V_d, V_u, sigma
-            h = 1e-5  # truncation error ~4e-9 of the largest entry (it falls as h^2 down to here)
             e = jnp.zeros(6).at[3 * side + j].set(h)
             fd = (np.asarray(f2(u2 + e)) - np.asarray(f2(u2 - e))) / (2 * h)
             ad = B8[:, [9 * side + c for c in cols]].sum(1)
