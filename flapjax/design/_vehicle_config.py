@@ -70,8 +70,10 @@ _UNITS = (("spring_stiffness", "N*m/rad", None), ("gear_ratio", None, None), ("w
 VEHICLE_SWEEP_SCHEMA = {
     "co_design": Field(bool, False, doc="also run the co-design of [design] (false: only the sweep)"),
     "chunk_size": Field(int, 100, min=1, max=100_000, doc="designs per chunk (one file each, sharded over the devices)"),
-    "newton_steps": Field(int, 5, min=1, max=50, doc="plain Newton steps per design from its warm start (the nearest "
+    "newton_steps": Field(int, 4, min=1, max=50, doc="plain Newton steps per design from its warm start (the nearest "
                                                      "design of an earlier chunk)"),
+    "chord_steps": Field(int, 2, min=0, max=50, doc="then Newton steps on the last Newton step's Jacobian (one wingbeat "
+                                                    "each; a Newton step costs 17)"),
     "lqr_candidates": Field(int, 16, min=1, max=4096, doc="LQR weight sets tried per design (identity, the sequential "
                                                           "design's, seeded random in the log-weight box); the smallest "
                                                           "spectral radius is reported"),

@@ -137,10 +137,10 @@ def _run_sweep(cfg, problem, seq_groups, limits, out, marks=()) -> dict:
     key = sweep_key(c)
     if folder is not None:
         check_folder(folder, key, X.shape[0], int(sw["chunk_size"]))
-    info(f"vehicle sweep: {X.shape[0]} designs over {', '.join(paths)} ({sw['newton_steps']} Newton steps each, "
+    info(f"vehicle sweep: {X.shape[0]} designs over {', '.join(paths)} ({sw['newton_steps']} Newton + {sw['chord_steps']} chord steps each, "
          f"{len(cands)} LQR weight candidates, chunks of {sw['chunk_size']})")
     t0 = time.perf_counter()
-    r = sweep_vehicle_designs(problem, XX, newton_steps=int(sw["newton_steps"]), candidates=cands,
+    r = sweep_vehicle_designs(problem, XX, newton_steps=int(sw["newton_steps"]), chord_steps=int(sw["chord_steps"]), candidates=cands,
                               chunk=int(sw["chunk_size"]), folder=folder, key=key)
     wall = time.perf_counter() - t0
     ok = r["status"] == Status.OK
@@ -165,7 +165,7 @@ def _run_sweep(cfg, problem, seq_groups, limits, out, marks=()) -> dict:
                    "design": {names[n]: float(XX[best, j]) for j, n in enumerate(physical)}},
                "lqr_candidates": {"count": int(len(cands)), "log_weights": cands.tolist(),
                                   "note": "0: identity, 1: the sequential design's grouped weights, then seeded random"},
-               "newton_steps": int(sw["newton_steps"]), "chunks": dict(r["chunks"], chunk_size=int(sw["chunk_size"]))}
+               "newton_steps": int(sw["newton_steps"]), "chord_steps": int(sw["chord_steps"]), "chunks": dict(r["chunks"], chunk_size=int(sw["chunk_size"]))}
     figure = lambda path: vehicle_pareto(r["power_W"], r["spectral_radius"], ok, within, front,  # noqa: E731
                                          float(limits["spectral_radius"]), path, marks)
     return dict(summary=summary, table=cols, figure=figure, data=dict(r, X=XX, feasible=feasible, pareto=front, within=within))

@@ -6,9 +6,13 @@ model, wing scaling and fixed parameters) at its physical variables. Per design:
 
 * **Hover.** The limit cycle by a fixed number of plain Newton steps on the shooting residual of
   :func:`flapjax.vehicle.hover_solution` (the same unknowns: 12 body and drive states, the 4 free
-  waveform coordinates), from the cycle of a nearby design already solved (continuation, below).
-  A fixed count keeps each device's shard independent (no tolerance loop across a sharded batch,
-  see the actuator guide) and nothing is differentiated. Status NOT_CONVERGED where the periodicity
+  waveform coordinates), from the cycle of a nearby design already solved (continuation, below),
+  then a fixed number of chord steps (Newton steps on the last Newton step's Jacobian: one wingbeat
+  each instead of the Jacobian's 17). Near the root a chord step contracts about as fast as a Newton
+  step: from the base cycle to designs halfway to the box's corners (farther than any warm start of
+  the shipped grid), 4 Newton steps + 1 chord step reach the residual of 5 Newton steps (4.7e-15).
+  Fixed counts keep each device's shard independent (no tolerance loop across a sharded batch, see
+  the actuator guide) and nothing is differentiated. Status NOT_CONVERGED where the periodicity
   residual exceeds 1e-9 after the last step, the integrator's status where it failed.
 * **Controllability.** The per-wingbeat Jacobians A, B at the cycle (scaled as in the co-design),
   and the closed-loop spectral radius of the LQR for each of a fixed set of weight candidates
@@ -83,7 +87,7 @@ def weight_candidates(sequential, bound: float, count: int, seed: int = 0):
     return np.stack(rows[:max(count, 1)])
 
 
-def _design(setup, newton_steps, fixed, element):
+def _design(setup, newton_steps, chord_steps, fixed, element):
     from ..linalg import gauss_solve
     from ..vehicle import controls_to_u, peak_voltage, u_to_controls
     from ..vehicle._hover import _Shooting
@@ -98,12 +102,19 @@ def _design(setup, newton_steps, fixed, element):
         r = prob.residual(z_, k0)[0]
         return r, r
 
-    def step(_, z):
-        J, r = jax.jacfwd(residual, has_aux=True)(z)
+    def update(z, J, r):
         z1 = z + gauss_solve(J, -r)
         return jnp.where(jnp.all(jnp.isfinite(z1)), z1, z)
 
-    z = jax.lax.fori_loop(0, newton_steps, step, prob.pack(y0, k0))
+    def newton(_, zJ):
+        J, r = jax.jacfwd(residual, has_aux=True)(zJ[0])
+        return update(zJ[0], J, r), J
+
+    def chord(_, zJ):  # the last Newton step's Jacobian: one wingbeat instead of 17
+        return update(zJ[0], zJ[1], residual(zJ[0])[0]), zJ[1]
+
+    zJ = jax.lax.fori_loop(0, newton_steps, newton, (prob.pack(y0, k0), jnp.zeros((16, 16))))
+    z = jax.lax.fori_loop(0, chord_steps, chord, zJ)[0]
     y, k = prob.unpack(z, k0)
     u, T1 = controls_to_u(p, k)
     c = _at_cycle(setup, p, y, u, T1, jnp.int32(Status.OK))
@@ -134,14 +145,15 @@ def _spectral_radii(A, B, thetas):
     return rho.reshape(n, c)
 
 
-def sweep_vehicle_designs(problem, X, *, newton_steps: int = 5, candidates=None, chunk: int = 64, folder=None,
-                          key: str = "", progress: bool = True) -> dict:
+def sweep_vehicle_designs(problem, X, *, newton_steps: int = 4, chord_steps: int = 2, candidates=None, chunk: int = 64,
+                          folder=None, key: str = "", progress: bool = True) -> dict:
     """Hover, power, voltage, stroke, current and closed-loop spectral radius of many vehicle designs.
 
     Arguments:
         problem: the :class:`~flapjax.design.VehicleDesignProblem` (its model, base cycle, fixed parameters).
         X: (n, k) physical designs (SI), columns in ``problem.setup.physical`` order.
-        newton_steps: plain Newton steps per design (from its warm start).
+        newton_steps: plain Newton steps per design (from its warm start), at least 1; chord_steps: then
+            Newton steps on the last step's Jacobian (module docstring, "Hover").
         candidates: (c, groups) LQR grouped log-weights (:func:`weight_candidates`; default: identity).
         chunk: designs per chunk (one compiled program, sharded over the local devices); folder, key:
             where the chunks are saved and the run's identity (:func:`flapjax.chunks.run_chunked`).
@@ -163,7 +175,9 @@ def sweep_vehicle_designs(problem, X, *, newton_steps: int = 5, candidates=None,
     y_base, u_base, _ = setup.cycle.value
     thetas = np.zeros((1, len(WEIGHT_GROUPS))) if candidates is None else np.asarray(candidates, np.float64)
     fixed = np.asarray(problem.fixed())
-    fn = functools.partial(_design, setup, int(newton_steps))
+    if int(newton_steps) < 1:
+        raise ValueError(f"newton_steps must be >= 1 (the chord steps reuse the last Newton step's Jacobian), got {newton_steps}")
+    fn = functools.partial(_design, setup, int(newton_steps), int(chord_steps))
     cycles = {}  # design index -> (y, u) of its cycle (a failed one: its own start), the warm starts of later chunks
     pos = np.empty(n, int)
     pos[order] = np.arange(n)
