@@ -15,7 +15,7 @@ design sweep) -> files.
 - :class:`VehicleDesignProblem`, :func:`vehicle_design_problem`, :func:`run_vehicle_design`: the
   motor-driven vehicle's co-design (spring, gear, wing, the four-bar's link ratios, LQR weights;
   config kind ``vehicle_design``).
-- :func:`sweep_vehicle_designs`, :func:`continuation_order`, :func:`weight_candidates`: the vehicle's
+- :func:`sweep_vehicle_designs`, :func:`continuation_order`, :func:`newton_chord`, :func:`weight_candidates`: the vehicle's
   design sweep (``[sweep]`` of a ``vehicle_design`` config: hover, power, spectral radius per design).
 """
 
@@ -41,7 +41,7 @@ from ._study import run
 from ._vehicle_design import (FIXED, PHYSICAL, VEHICLE_CONSTRAINTS, WEIGHT_GROUPS, VehicleDesignProblem,
                               expand_weights, sequential_weights, vehicle_design_problem, weight_groups)
 from ._vehicle_config import VEHICLE_DESIGN_SCHEMA, VEHICLE_SWEEP_SCHEMA, load_vehicle_design_config
-from ._vehicle_sweep import SWEEP_OUTPUTS, continuation_order, sweep_vehicle_designs, weight_candidates
+from ._vehicle_sweep import SWEEP_OUTPUTS, continuation_order, newton_chord, sweep_vehicle_designs, weight_candidates
 from ._vehicle_study import build_vehicle_design, run_vehicle_design
 
 __all__ = [
@@ -53,5 +53,5 @@ __all__ = [
     "pareto_mask", "run", "FIXED", "PHYSICAL", "VEHICLE_CONSTRAINTS", "WEIGHT_GROUPS", "VehicleDesignProblem",
     "expand_weights", "weight_groups", "sequential_weights", "vehicle_design_problem", "VEHICLE_DESIGN_SCHEMA",
     "load_vehicle_design_config", "run_vehicle_design", "build_vehicle_design", "VEHICLE_SWEEP_SCHEMA", "SWEEP_OUTPUTS",
-    "continuation_order", "sweep_vehicle_designs", "weight_candidates",
+    "continuation_order", "newton_chord", "sweep_vehicle_designs", "weight_candidates",
 ]

@@ -9,7 +9,6 @@ parameter paths (``actuator.motor.resistance``), ``limit:<constraint>``,
 
 from __future__ import annotations
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
 import numpy as np

@@ -37,7 +37,7 @@ import numpy as np
 
 from ..status import Status
 
-__all__ = ["continuation_order", "sweep_vehicle_designs", "weight_candidates", "SWEEP_OUTPUTS"]
+__all__ = ["continuation_order", "newton_chord", "sweep_vehicle_designs", "weight_candidates", "SWEEP_OUTPUTS"]
 
 SWEEP_OUTPUTS = ("power_W", "voltage_peak_V", "stroke_amplitude_deg", "current_peak_A", "spectral_radius",
                  "spectral_radius_identity", "lqr_candidate", "periodicity_residual", "force_error_N", "frequency_hz",
@@ -87,8 +87,41 @@ def weight_candidates(sequential, bound: float, count: int, seed: int = 0):
     return np.stack(rows[:max(count, 1)])
 
 
-def _design(setup, newton_steps, chord_steps, fixed, element):
+def newton_chord(fun, z0, newton_steps: int, chord_steps: int):
+    """A fixed number of Newton steps on ``fun(z) = 0``, then chord steps on the last Newton step's Jacobian.
+
+    A step whose result is not finite keeps its iterate. No tolerance loop: under ``vmap`` and sharding
+    every element takes the same steps (module docstring, "Hover").
+
+    Arguments:
+        fun: the residual R^n -> R^n. z0: the start [n]. newton_steps: steps with a fresh Jacobian
+            (forward mode), at least 1. chord_steps: then steps with the last one (one evaluation each).
+
+    Returns:
+        The last iterate [n].
+    """
     from ..linalg import gauss_solve
+
+    def update(z, J, r):
+        z1 = z + gauss_solve(J, -r)
+        return jnp.where(jnp.all(jnp.isfinite(z1)), z1, z)
+
+    def twice(z):  # one evaluation: the residual differentiated, and as the aux value
+        r = fun(z)
+        return r, r
+
+    def newton(_, zJ):
+        J, r = jax.jacfwd(twice, has_aux=True)(zJ[0])
+        return update(zJ[0], J, r), J
+
+    def chord(_, zJ):
+        return update(zJ[0], zJ[1], fun(zJ[0])), zJ[1]
+
+    zJ = jax.lax.fori_loop(0, newton_steps, newton, (z0, jnp.zeros((z0.shape[0],) * 2, z0.dtype)))
+    return jax.lax.fori_loop(0, chord_steps, chord, zJ)[0]
+
+
+def _design(setup, newton_steps, chord_steps, fixed, element):
     from ..vehicle import controls_to_u, peak_voltage, u_to_controls
     from ..vehicle._hover import _Shooting
     from ._vehicle_design import _at_cycle
@@ -98,23 +131,7 @@ def _design(setup, newton_steps, chord_steps, fixed, element):
     prob = _Shooting(p, setup.steps, setup.free)
     k0 = u_to_controls(p, u0, T)
 
-    def residual(z_):
-        r = prob.residual(z_, k0)[0]
-        return r, r
-
-    def update(z, J, r):
-        z1 = z + gauss_solve(J, -r)
-        return jnp.where(jnp.all(jnp.isfinite(z1)), z1, z)
-
-    def newton(_, zJ):
-        J, r = jax.jacfwd(residual, has_aux=True)(zJ[0])
-        return update(zJ[0], J, r), J
-
-    def chord(_, zJ):  # the last Newton step's Jacobian: one wingbeat instead of 17
-        return update(zJ[0], zJ[1], residual(zJ[0])[0]), zJ[1]
-
-    zJ = jax.lax.fori_loop(0, newton_steps, newton, (prob.pack(y0, k0), jnp.zeros((16, 16))))
-    z = jax.lax.fori_loop(0, chord_steps, chord, zJ)[0]
+    z = newton_chord(lambda z_: prob.residual(z_, k0)[0], prob.pack(y0, k0), newton_steps, chord_steps)
     y, k = prob.unpack(z, k0)
     u, T1 = controls_to_u(p, k)
     c = _at_cycle(setup, p, y, u, T1, jnp.int32(Status.OK))

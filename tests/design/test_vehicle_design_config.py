@@ -86,6 +86,35 @@ def test_continuation_order_warm_starts_from_earlier_chunks():
             assert np.linalg.norm(U[j] - U[i]) == pytest.approx(best) and best < d_base[i]  # nearest solved one
 
 
+def test_newton_chord_steps_follow_the_last_newton_jacobian():
+    """The sweep's hover iteration on a small nonlinear system: its iterates against a NumPy Newton/chord
+    iteration written out by hand (the chord steps keep the last Newton step's Jacobian), its root against
+    scipy's, and the chord steps' slower (linear) convergence against Newton's."""
+    from scipy.optimize import fsolve
+
+    def fun(z, xp=jax.numpy):
+        return xp.stack([z[0] ** 2 + z[1] ** 2 - 4.0 + 0.1 * xp.sin(z[2]), xp.exp(z[0]) + z[1] - 1.0,
+                         z[2] ** 3 + z[0] * z[2] - 0.5])
+
+    def jac(z):
+        return np.array([[2 * z[0], 2 * z[1], 0.1 * np.cos(z[2])], [np.exp(z[0]), 1.0, 0.0],
+                         [z[2], 0.0, 3 * z[2] ** 2 + z[0]]])
+
+    z0 = np.array([1.0, -1.5, 0.7])
+    for newton, chord in [(1, 0), (2, 3), (3, 1)]:
+        z, J = z0.copy(), None
+        for k in range(newton + chord):
+            J = jac(z) if k < newton else J
+            z = z - np.linalg.solve(J, fun(z, np))
+        got = np.asarray(jax.jit(design.newton_chord, static_argnums=(0, 2, 3))(fun, z0, newton, chord))
+        np.testing.assert_allclose(got, z, rtol=1e-12, atol=1e-14)
+    root = fsolve(lambda z: fun(z, np), z0, fprime=jac, xtol=1e-14)
+    full = np.asarray(design.newton_chord(fun, z0, 8, 0))
+    np.testing.assert_allclose(full, root, atol=1e-12)
+    err = lambda n, c: np.max(np.abs(np.asarray(design.newton_chord(fun, z0, n, c)) - root))  # noqa: E731
+    assert err(4, 2) < 1e-10 and err(3, 0) > err(3, 1) > err(4, 0) > 0  # a chord step helps, a Newton step more
+
+
 def test_fourbar_design_vehicle_has_the_link_ratios():
     """The four-bar co-design's vehicle at a design: L2, L3, L4 = ratio x L1 on both wings (L1 held), the rest
     untouched; the closed-form transmission-angle range it is constrained by bounds a dense crank sweep."""
