@@ -26,6 +26,8 @@ def program(fn=None, *, name: str | None = None):
     :func:`timings` (tracing, compilation and execution apart). ``wrapped.output_shapes(*args)``
     gives the output's ``ShapeDtypeStruct`` tree without running it, from the stored program
     (loaded or traced once, and kept for the call), e.g. for a ``jax.pure_callback``.
+    ``wrapped.ahead(*args)`` prepares the call's program in a background thread (a program needed
+    later, compiled while other work runs; the call waits for it).
 
     Arguments:
         fn: the function; name: its name in keys and timings (default module.qualname).
@@ -49,7 +51,12 @@ def program(fn=None, *, name: str | None = None):
         leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
         return _output_shapes(fn, jitted, label, args, kwargs, leaves, treedef)
 
+    def ahead(*args, **kwargs):
+        leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
+        _ahead(fn, jitted, label, args, kwargs, leaves, treedef)
+
     wrapper.output_shapes = output_shapes
+    wrapper.ahead = ahead
     return wrapper
 
 
@@ -61,9 +68,8 @@ def _strong(x):
     return x
 
 
-def _prepare(fn, jitted, label, args, kwargs, leaves, treedef):
-    """The compiled entry of a call, from memory, disk or traced and compiled:
-    ``(args, kwargs, dynamic leaves, (compiled, output tree or None), source, trace_s, compile_s)``."""
+def _resolve(fn, label, args, kwargs, leaves, treedef):
+    """A call's ``(args, kwargs, mask, dynamic leaves, static leaves, avals, key or None)``."""
     mask = [eqx.is_array(x) for x in leaves]
     if any(m and getattr(jax.typeof(x), "weak_type", False) for x, m in zip(leaves, mask)):
         leaves = [_strong(x) if m else x for x, m in zip(leaves, mask)]
@@ -80,35 +86,83 @@ def _prepare(fn, jitted, label, args, kwargs, leaves, treedef):
                          _settings(), _environment(), _module_source(fn)])
     except _Uncacheable:
         key = None
+    return args, kwargs, mask, dyn, static, avals, key
+
+
+def _build(fn, jitted, label, args, kwargs, treedef, mask, static, avals, key):
+    """Load (disk) or trace, then compile a call's program, kept in memory:
+    ``((compiled, output tree or None), source, trace_s, compile_s)``."""
+    exported, source, trace_s = None, "uncached", 0.0
+    if key is not None and label not in _UNEXPORTABLE and cache_dir() is not None:
+        exported, source, trace_s = _exported(fn, label, key, treedef, mask, static, avals)
+    t0 = time.perf_counter()
+    if exported is not None:
+        exp, out_tree = exported
+        entry = (jax.jit(exp.call).lower(*avals).compile(), out_tree)
+    else:
+        t_trace = time.perf_counter()
+        lowered = jitted.lower(*args, **kwargs)
+        trace_s = time.perf_counter() - t_trace
+        t0 = time.perf_counter()
+        entry = (lowered.compile(), None)
+    compile_s = time.perf_counter() - t0
+    if key is not None:
+        if len(_MEMORY) >= 256:
+            _MEMORY.pop(next(iter(_MEMORY)))
+        _MEMORY[key] = entry
+    return entry, source, trace_s, compile_s
+
+
+def _prepare(fn, jitted, label, args, kwargs, leaves, treedef):
+    """The compiled entry of a call, from memory, disk or traced and compiled:
+    ``(args, kwargs, dynamic leaves, (compiled, output tree or None), source, trace_s, compile_s)``."""
+    args, kwargs, mask, dyn, static, avals, key = _resolve(fn, label, args, kwargs, leaves, treedef)
     entry = _MEMORY.get(key) if key is not None else None
     source, trace_s, compile_s = "memory", 0.0, 0.0
     if key is not None and _prefetch._USED:
         _prefetch._note_use(key)
     if entry is None and key is not None and key in _prefetch._PENDING:
+        ahead = _AHEAD_TIMES.pop(key, None)
         entry, compile_s = _prefetch._take_prefetched(key)
         if entry is not None:
             source = "prefetched"
+            if ahead is not None and ahead:  # prepared by .ahead(): its own trace and compile times
+                source, trace_s, compile_s = "ahead", ahead[0], ahead[1]
             _MEMORY[key] = entry
     if entry is None:
-        exported, source, trace_s = None, "uncached", 0.0
-        if key is not None and label not in _UNEXPORTABLE and cache_dir() is not None:
-            exported, source, trace_s = _exported(fn, label, key, treedef, mask, static, avals)
-        t0 = time.perf_counter()
-        if exported is not None:
-            exp, out_tree = exported
-            entry = (jax.jit(exp.call).lower(*avals).compile(), out_tree)
-        else:
-            t_trace = time.perf_counter()
-            lowered = jitted.lower(*args, **kwargs)
-            trace_s = time.perf_counter() - t_trace
-            t0 = time.perf_counter()
-            entry = (lowered.compile(), None)
-        compile_s = time.perf_counter() - t0
-        if key is not None:
-            if len(_MEMORY) >= 256:
-                _MEMORY.pop(next(iter(_MEMORY)))
-            _MEMORY[key] = entry
+        entry, source, trace_s, compile_s = _build(fn, jitted, label, args, kwargs, treedef, mask, static, avals, key)
     return args, kwargs, dyn, entry, source, trace_s, compile_s
+
+
+_AHEAD_POOL = None
+_AHEAD_TIMES: dict = {}  # key -> [trace_s, compile_s] of a program prepared by .ahead() (filled when done)
+
+
+def _ahead(fn, jitted, label, args, kwargs, leaves, treedef):
+    """``wrapped.ahead(*args)``: prepare (load or trace, then compile) the program of this call in a
+    background thread while the caller goes on; the call that needs it waits for it (one that comes
+    before the thread has started it prepares it itself). Does nothing for a program already in memory,
+    loading, or one whose key is not determined (closures). Array leaves stand for their shapes and
+    dtypes only (zeros will do)."""
+    import concurrent.futures
+
+    global _AHEAD_POOL
+    args, kwargs, mask, dyn, static, avals, key = _resolve(fn, label, args, kwargs, leaves, treedef)
+    if key is None or key in _MEMORY or key in _prefetch._PENDING:
+        return
+    if _AHEAD_POOL is None:
+        _AHEAD_POOL = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="flapjax-ahead")
+    times = _AHEAD_TIMES[key] = []
+
+    def work():
+        try:
+            entry, source, trace_s, compile_s = _build(fn, jitted, label, args, kwargs, treedef, mask, static, avals, key)
+        except Exception:  # the call that needs the program prepares it, and reports what fails
+            return None
+        times.extend([trace_s, compile_s])
+        return key, entry, trace_s + compile_s
+
+    _prefetch._PENDING[key] = _AHEAD_POOL.submit(work)
 
 
 def _call(fn, jitted, label, args, kwargs, leaves, treedef):

@@ -18,7 +18,8 @@ class Timing:
     Fields:
         name: the function; source: ``"memory"`` (compiled earlier in this process),
             ``"disk"`` (traced program loaded from the cache), ``"prefetched"`` (loaded from the
-            cache in the background by :func:`prefetched`), ``"traced"`` (traced now and
+            cache in the background by :func:`prefetched`), ``"ahead"`` (prepared in the background by
+            ``wrapped.ahead``: its trace and compile times overlapped other work), ``"traced"`` (traced now and
             stored) or ``"uncached"`` (traced now, not storable); trace_s: tracing and
             lowering [s]; compile_s: XLA compilation, or loading it from the cache [s];
             run_s: execution [s].

@@ -289,6 +289,14 @@ def _chain(setup, xp, fixed):
     return _call(setup, xp, fixed)
 
 
+def compile_chain_ahead(problem: "VehicleDesignProblem") -> None:
+    """Prepare the hover chain's Jacobian program (the gradient in the physical variables) in a background
+    thread (``program.ahead``): its trace and compile, the longest of the co-design, overlap the base
+    design's evaluation, the sequential LQR weights and the solver's own programs until the first gradient."""
+    k, m = len(problem.setup.physical), len(FIXED)
+    _jacobian_program.ahead(problem.setup, np.zeros(k), np.zeros(m), _basis(k, m, 0))
+
+
 def _jvp_rule(setup, primals, tangents):
     live = tuple(i for i, t in enumerate(tangents) if not isinstance(t, SymbolicZero))
     if not live:

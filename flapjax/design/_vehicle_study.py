@@ -269,7 +269,7 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
         ``sensitivities``, ``evaluations``, ``wall_s``, ``status``, ``baseline_sequential``,
         ``baseline_derivative_free``, ``hover``, ``sensitivity_check``, ``random_starts``.
     """
-    from ._vehicle_design import WEIGHT_GROUPS, _outputs_at, sequential_weights, weight_groups
+    from ._vehicle_design import WEIGHT_GROUPS, _outputs_at, compile_chain_ahead, sequential_weights, weight_groups
 
     t_all = time.perf_counter()
     bar = progress(total=6, desc="vehicle co-design", unit="stage")
@@ -287,6 +287,8 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
                      headline=f"vehicle co-design: the base vehicle's limit cycle did not converge ({lc.status})")
     info(f"flapjax design (vehicle): min hover power over {', '.join(problem.variables)} "
          f"({s['starts']} starts, {steps} steps, {s['blade_elements']} blade elements)")
+    if not (sweep_is_active(c["sweep"]) and not c["sweep"]["co_design"]):  # the co-design runs: its gradients
+        compile_chain_ahead(problem)
 
     # ---- sequential baseline: the resonance rule for K_s on the given gear and wing, then the LQR weights
     x_seq = np.asarray(problem.initial()).copy()

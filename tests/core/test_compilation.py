@@ -10,6 +10,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -192,3 +193,38 @@ def _program_halve():
 
 
 _halve = _program_halve()
+
+
+def _ahead_fn(a, n):
+    y = a
+    for _ in range(n):  # n static: a program of its own per n
+        y = jnp.sin(y) + a
+    return y
+
+
+def test_ahead_prepares_in_the_background_and_the_call_waits_for_it():
+    """``wrapped.ahead(zeros)`` traces and compiles in a background thread; the call with real values takes
+    that program (source "ahead", nothing traced in the call) and returns what a plain jit returns; an
+    ``ahead`` for a program already in memory does nothing."""
+    import time
+
+    import jax
+
+    from flapjax import compilation
+    from flapjax.compilation import _prefetch, program
+
+    prog = program(_ahead_fn, name="tests.core.ahead")
+    x = jnp.linspace(0.0, 1.0, 7)
+    prog.ahead(np.zeros(7), 17)
+    (fut,) = [f for k, f in _prefetch._PENDING.items() if k.startswith("tests.core.ahead")]
+    t0 = time.perf_counter()
+    while not (fut.running() or fut.done()) and time.perf_counter() - t0 < 10:
+        time.sleep(0.01)  # the call must not come before the thread starts (it would compile itself)
+    with compilation.timings() as log:
+        out = prog(x, 17)
+        prog.ahead(np.zeros(7), 17)
+        again = prog(x, 17)
+    np.testing.assert_allclose(out, jax.jit(_ahead_fn, static_argnums=1)(x, 17), rtol=1e-15)
+    np.testing.assert_array_equal(again, out)
+    assert [t.source for t in log] == ["ahead", "memory"] and log[0].compile_s > 0, log
+    assert not [k for k in _prefetch._PENDING if k.startswith("tests.core.ahead")]
