@@ -29,7 +29,9 @@ removed and traced again.
 Loading a stored program also takes time (deserializing XLA's code: 0.1-0.5 s for a big one).
 :func:`prefetched` (around every command's study) loads, in a background thread, the programs
 that the previous run of the same command and config used, in the order it used them, while
-the study computes; a call whose program is still loading waits for it.
+the study computes; a call whose program is still loading waits for it. ``wrapped.ahead(*args)``
+does the same for one program on a cold run: it traces and compiles it in a background thread (the
+vehicle co-design's chain Jacobian, the longest compile, beside everything before its first gradient).
 
 Programs that compile in under ``FLAPJAX_CACHE_MIN_COMPILE_S`` (default 0.1 s: the tiny
 programs of eager operations) are not stored. When the caches are enabled, the least
