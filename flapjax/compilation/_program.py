@@ -126,7 +126,7 @@ def _prepare(fn, jitted, label, args, kwargs, leaves, treedef):
         entry, compile_s = _prefetch._take_prefetched(key)
         if entry is not None:
             source = "prefetched"
-            if ahead is not None and ahead:  # prepared by .ahead(): its own trace and compile times
+            if ahead:  # prepared by .ahead(): its own trace and compile times (filled when done)
                 source, trace_s, compile_s = "ahead", ahead[0], ahead[1]
             _MEMORY[key] = entry
     if entry is None:
