@@ -45,7 +45,8 @@ def _load(path: Path, key: str):
 
 
 def _take_prefetched(key: str):
-    """``(entry, load seconds)`` of a prefetched program (waiting while it loads), or ``(None, 0)``."""
+    """``(entry, load seconds)`` of a prefetched program (waiting while it loads; an ``ahead`` one gives
+    ``(trace_s, compile_s)``), or ``(None, 0)``."""
     fut = _PENDING.pop(key, None)
     if fut is None or fut.cancel():
         return None, 0.0

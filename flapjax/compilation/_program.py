@@ -122,20 +122,19 @@ def _prepare(fn, jitted, label, args, kwargs, leaves, treedef):
     if key is not None and _prefetch._USED:
         _prefetch._note_use(key)
     if entry is None and key is not None and key in _prefetch._PENDING:
-        ahead = _AHEAD_TIMES.pop(key, None)
-        entry, compile_s = _prefetch._take_prefetched(key)
+        entry, seconds = _prefetch._take_prefetched(key)
         if entry is not None:
-            source = "prefetched"
-            if ahead:  # prepared by .ahead(): its own trace and compile times (filled when done)
-                source, trace_s, compile_s = "ahead", ahead[0], ahead[1]
+            source, compile_s = "prefetched", seconds
+            if isinstance(seconds, tuple):  # prepared by .ahead(): its own trace and compile times
+                source, (trace_s, compile_s) = "ahead", seconds
             _MEMORY[key] = entry
     if entry is None:
-        entry, source, trace_s, compile_s = _build(fn, jitted, label, args, kwargs, treedef, mask, static, avals, key)
+        entry, source, trace_s, compile_s = _build(fn, jitted, label, args, kwargs, treedef, mask, static, avals,
+                                                   key)
     return args, kwargs, dyn, entry, source, trace_s, compile_s
 
 
 _AHEAD_POOL = None
-_AHEAD_TIMES: dict = {}  # key -> [trace_s, compile_s] of a program prepared by .ahead() (filled when done)
 
 
 def _ahead(fn, jitted, label, args, kwargs, leaves, treedef):
@@ -152,15 +151,13 @@ def _ahead(fn, jitted, label, args, kwargs, leaves, treedef):
         return
     if _AHEAD_POOL is None:
         _AHEAD_POOL = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="flapjax-ahead")
-    times = _AHEAD_TIMES[key] = []
 
-    def work():
+    def work():  # the result _take_prefetched hands over: (key, entry, (trace_s, compile_s))
         try:
-            entry, source, trace_s, compile_s = _build(fn, jitted, label, args, kwargs, treedef, mask, static, avals, key)
+            entry, _, trace_s, compile_s = _build(fn, jitted, label, args, kwargs, treedef, mask, static, avals, key)
         except Exception:  # the call that needs the program prepares it, and reports what fails
             return None
-        times.extend([trace_s, compile_s])
-        return key, entry, trace_s + compile_s
+        return key, entry, (trace_s, compile_s)
 
     _prefetch._PENDING[key] = _AHEAD_POOL.submit(work)
 

@@ -15,8 +15,8 @@ design sweep) -> files.
 - :class:`VehicleDesignProblem`, :func:`vehicle_design_problem`, :func:`run_vehicle_design`: the
   motor-driven vehicle's co-design (spring, gear, wing, the four-bar's link ratios, LQR weights;
   config kind ``vehicle_design``).
-- :func:`sweep_vehicle_designs`, :func:`continuation_order`, :func:`newton_chord`, :func:`weight_candidates`: the vehicle's
-  design sweep (``[sweep]`` of a ``vehicle_design`` config: hover, power, spectral radius per design).
+- :func:`sweep_vehicle_designs`, :func:`continuation_order`, :func:`newton_chord`, :func:`weight_candidates`:
+  the vehicle's design sweep (``[sweep]`` of a ``vehicle_design`` config: hover, power, spectral radius per design).
 """
 
 from ._problem import CONSTRAINTS, OBJECTIVES, DesignProblem

@@ -137,11 +137,11 @@ def _run_sweep(cfg, problem, seq_groups, limits, out, marks=()) -> dict:
     key = sweep_key(c)
     if folder is not None:
         check_folder(folder, key, X.shape[0], int(sw["chunk_size"]))
-    info(f"vehicle sweep: {X.shape[0]} designs over {', '.join(paths)} ({sw['newton_steps']} Newton + {sw['chord_steps']} chord steps each, "
-         f"{len(cands)} LQR weight candidates, chunks of {sw['chunk_size']})")
+    info(f"vehicle sweep: {X.shape[0]} designs over {', '.join(paths)} ({sw['newton_steps']} Newton + "
+         f"{sw['chord_steps']} chord steps each, {len(cands)} LQR weight candidates, chunks of {sw['chunk_size']})")
     t0 = time.perf_counter()
-    r = sweep_vehicle_designs(problem, XX, newton_steps=int(sw["newton_steps"]), chord_steps=int(sw["chord_steps"]), candidates=cands,
-                              chunk=int(sw["chunk_size"]), folder=folder, key=key)
+    r = sweep_vehicle_designs(problem, XX, newton_steps=int(sw["newton_steps"]), chord_steps=int(sw["chord_steps"]),
+                              candidates=cands, chunk=int(sw["chunk_size"]), folder=folder, key=key)
     wall = time.perf_counter() - t0
     ok = r["status"] == Status.OK
     lim = dict(stroke=np.degrees(limits["stroke"]), voltage=limits["voltage"], current=limits["current"])
@@ -165,7 +165,8 @@ def _run_sweep(cfg, problem, seq_groups, limits, out, marks=()) -> dict:
                    "design": {names[n]: float(XX[best, j]) for j, n in enumerate(physical)}},
                "lqr_candidates": {"count": int(len(cands)), "log_weights": cands.tolist(),
                                   "note": "0: identity, 1: the sequential design's grouped weights, then seeded random"},
-               "newton_steps": int(sw["newton_steps"]), "chord_steps": int(sw["chord_steps"]), "chunks": dict(r["chunks"], chunk_size=int(sw["chunk_size"]))}
+               "newton_steps": int(sw["newton_steps"]), "chord_steps": int(sw["chord_steps"]),
+               "chunks": dict(r["chunks"], chunk_size=int(sw["chunk_size"]))}
     figure = lambda path: vehicle_pareto(r["power_W"], r["spectral_radius"], ok, within, front,  # noqa: E731
                                          float(limits["spectral_radius"]), path, marks)
     return dict(summary=summary, table=cols, figure=figure, data=dict(r, X=XX, feasible=feasible, pareto=front, within=within))
@@ -287,7 +288,8 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
                      headline=f"vehicle co-design: the base vehicle's limit cycle did not converge ({lc.status})")
     info(f"flapjax design (vehicle): min hover power over {', '.join(problem.variables)} "
          f"({s['starts']} starts, {steps} steps, {s['blade_elements']} blade elements)")
-    if not (sweep_is_active(c["sweep"]) and not c["sweep"]["co_design"]):  # the co-design runs: its gradients
+    sweep_only = sweep_is_active(c["sweep"]) and not c["sweep"]["co_design"]
+    if not sweep_only:  # the co-design's gradients
         compile_chain_ahead(problem)
 
     # ---- sequential baseline: the resonance rule for K_s on the given gear and wing, then the LQR weights
@@ -327,7 +329,7 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
         for j, name in enumerate(problem.weight_names):
             groups[list(WEIGHT_GROUPS).index(name)] = x_seq[k + j]
         marks = [("sequential design", seq_info["spectral_radius"], seq["objective"], "ks")]
-        if not c["sweep"]["co_design"]:
+        if sweep_only:
             bar.close()
             sweep = _run_sweep(cfg, problem, groups, limits, out, marks)
             return _sweep_study(cfg, problem, seq, sweep, limits, f0, steps, s, time.perf_counter() - t_all)

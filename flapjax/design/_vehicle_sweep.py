@@ -193,7 +193,8 @@ def sweep_vehicle_designs(problem, X, *, newton_steps: int = 4, chord_steps: int
     thetas = np.zeros((1, len(WEIGHT_GROUPS))) if candidates is None else np.asarray(candidates, np.float64)
     fixed = np.asarray(problem.fixed())
     if int(newton_steps) < 1:
-        raise ValueError(f"newton_steps must be >= 1 (the chord steps reuse the last Newton step's Jacobian), got {newton_steps}")
+        raise ValueError(f"newton_steps must be >= 1 (the chord steps reuse the last Newton step's Jacobian), "
+                         f"got {newton_steps}")
     fn = functools.partial(_design, setup, int(newton_steps), int(chord_steps))
     cycles = {}  # design index -> (y, u) of its cycle (a failed one: its own start), the warm starts of later chunks
     pos = np.empty(n, int)
