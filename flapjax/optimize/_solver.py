@@ -276,14 +276,17 @@ def kkt_blocks_central(problem: AbstractProblem, u, mult, scale, h: float):
 
     For models that give first derivatives but no curvature: ``H = ∂²L/∂u²`` [n, n]
     (symmetrised) and ``Jc = ∂c/∂u`` [m + p, n] at ``(u, mult)``, from ``2n`` evaluations
-    of ``(∇_u L, c)`` at ``u ± h e_j`` (vmapped; ``h`` in box coordinates).
+    of ``(∇_u L, c)`` at ``u ± h e_j`` (``h`` in box coordinates), one after another (``lax.map``): a
+    vmapped batch of the vehicle problem's LQR (batched LU and eigenvalue kernels side by side) wedged
+    XLA:CPU's two-thread pool in its polish (every thread waiting, the result never ready), as a vmapped
+    batch of DAREs did in the vehicle sweep (:func:`flapjax.design.sweep_vehicle_designs`).
 
     Returns:
         ``(H, Jc)``.
     """
     n = problem.n
     D = h * jnp.eye(n)
-    G, C = jax.vmap(lambda uu: _first_order(problem, uu, mult, scale)[:2])(jnp.concatenate([u[None] + D, u[None] - D]))
+    G, C = jax.lax.map(lambda uu: _first_order(problem, uu, mult, scale)[:2], jnp.concatenate([u[None] + D, u[None] - D]))
     H = (G[:n] - G[n:]) / (2 * h)
     Jc = ((C[:n] - C[n:]) / (2 * h)).T
     return 0.5 * (H + H.T), jnp.reshape(Jc, (problem.m + problem.p, n))
