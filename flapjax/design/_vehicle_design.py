@@ -13,7 +13,9 @@ vehicle of :mod:`flapjax.vehicle`:
   wing keeps the base wing's areal density: m_w = m_w0 (S c) / (S0 c0), so its inertia scales as
   S^3 c and the vehicle's weight includes the two wings.
 * **Inner unknowns.** The hovering limit cycle by :func:`flapjax.vehicle.hover_solution` (Newton,
-  implicit-function-theorem derivative), warm-started from the base cycle stored in the problem.
+  implicit-function-theorem derivative), warm-started from the base cycle stored in the problem: plain
+  Newton for the direct drive (full steps from the base cycle, even at the corners of the shipped box),
+  with the line-search phase first for the ill-conditioned four-bar.
 * **Objective.** Total mean electrical power of both motors [W].
 * **Constraints** (g <= 0, normalised by their limits, the array field ``limits``):
   ``spectral_radius`` (smooth max of the closed-loop multipliers of the full-state per-wingbeat LQR
@@ -152,6 +154,7 @@ class _Setup(eqx.Module):
     free: tuple = eqx.field(static=True)
     newton_steps: int = eqx.field(static=True)
     tol: float = eqx.field(static=True)
+    line_search: bool = eqx.field(static=True, default=True)  # the hover Newton's globalised phase (four-bar)
 
     @property
     def fourbar(self) -> bool:
@@ -219,7 +222,8 @@ def _physics(setup: _Setup, xp, fixed):
     p, T = setup.vehicle(xp, fixed)
     y0, u0, _ = setup.cycle.value
     y, u, T1, st = hover_solution(p, jnp.asarray(y0), jnp.asarray(u0), T, free=setup.free, steps=setup.steps,
-                                  rtol=setup.tol, atol=setup.tol, max_steps=setup.newton_steps)
+                                  rtol=setup.tol, atol=setup.tol, max_steps=setup.newton_steps,
+                                  line_search=setup.line_search)
     out = _at_cycle(setup, p, y, u, T1, st)
     return dict(out, status=out["status"].astype(jnp.float64))
 
@@ -493,7 +497,7 @@ def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple = tuple(
         raise ValueError("the link ratios are variables of the four-bar drive only")
     setup = _Setup(base=_Frozen(p), cycle=_Frozen((y, u, float(T))), physical=physical, steps=int(steps),
                    samples=int(samples), free=tuple(FREE_DEFAULT["levels" if fourbar else "cosine"] if free is None else free),
-                   newton_steps=int(newton_steps), tol=float(tol))
+                   newton_steps=int(newton_steps), tol=float(tol), line_search=bool(fourbar))
     lo = [variables[n][0] for n in physical] + [-weight_bound] * len(weights)
     hi = [variables[n][1] for n in physical] + [weight_bound] * len(weights)
     x0 = [min(max(base[n], variables[n][0]), variables[n][1]) for n in physical] + [0.0] * len(weights)

@@ -167,21 +167,25 @@ class _LineSearchNewton(optx.AbstractGaussNewton):
     verbose: object = eqx.field(static=True, default=lambda *a, **k: None)
 
 
-def _newton(prob: _Shooting, z0, k_fixed, rtol, atol, max_steps):
+def _newton(prob: _Shooting, z0, k_fixed, rtol, atol, max_steps, line_search=True):
     fn = lambda z, a: prob.residual(z, a)[0]  # noqa: E731
-    frozen = jax.tree.map(jax.lax.stop_gradient, prob)  # the parameters too: no tangent enters the first phase
-    fn_ls = lambda z, a: frozen.residual(z, a)[0]  # noqa: E731
-    # globalised phase: line-search Newton, no derivative through its iterations (stop_gradient) ...
-    ls = optx.least_squares(fn_ls, _LineSearchNewton(rtol=rtol, atol=atol), jax.lax.stop_gradient(z0),
-                            args=jax.lax.stop_gradient(k_fixed), max_steps=4 * max_steps, throw=False)
-    z1 = jnp.where(jnp.all(jnp.isfinite(ls.value)), ls.value, z0)
+    z1 = jax.lax.stop_gradient(z0)
+    steps = 0
+    if line_search:
+        frozen = jax.tree.map(jax.lax.stop_gradient, prob)  # the parameters too: no tangent enters the first phase
+        fn_ls = lambda z, a: frozen.residual(z, a)[0]  # noqa: E731
+        # globalised phase: line-search Newton, no derivative through its iterations (stop_gradient) ...
+        ls = optx.least_squares(fn_ls, _LineSearchNewton(rtol=rtol, atol=atol), z1,
+                                args=jax.lax.stop_gradient(k_fixed), max_steps=4 * max_steps, throw=False)
+        z1 = jax.lax.stop_gradient(jnp.where(jnp.all(jnp.isfinite(ls.value)), ls.value, z0))
+        steps = ls.stats["num_steps"]
     # ... then plain Newton from there (converged: one step), whose implicit-function-theorem adjoint
     # carries the derivative of the root with respect to the parameters.
-    sol = optx.root_find(fn, optx.Newton(rtol=rtol, atol=atol, linear_solver=lx.LU()), jax.lax.stop_gradient(z1),
+    sol = optx.root_find(fn, optx.Newton(rtol=rtol, atol=atol, linear_solver=lx.LU()), z1,
                          args=k_fixed, max_steps=max_steps, throw=False, adjoint=optx.ImplicitAdjoint())
     r, st = prob.residual(sol.value, k_fixed)
     ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(sol.value))
-    return sol.value, ok, ls.stats["num_steps"] + sol.stats["num_steps"], jnp.max(jnp.abs(r)), st
+    return sol.value, ok, steps + sol.stats["num_steps"], jnp.max(jnp.abs(r)), st
 
 
 _solve = program(_newton, name="flapjax.vehicle.limit_cycle_newton")
@@ -396,7 +400,7 @@ def vehicle_floquet(p: VehicleParams, y_star, u_star, T, steps: int) -> dict:
 
 
 def hover_solution(p: VehicleParams, y_star, u_star, T, *, free=None, steps: int = 200, rtol: float = 1e-11,
-                   atol: float = 1e-11, max_steps: int = 40):
+                   atol: float = 1e-11, max_steps: int = 40, line_search: bool = True):
     """The limit cycle near (y*, u*, T) re-solved for the parameters ``p``, as a pure function of ``p``.
 
     Differentiable by the implicit function theorem (forward or reverse mode through the final
@@ -404,7 +408,11 @@ def hover_solution(p: VehicleParams, y_star, u_star, T, *, free=None, steps: int
     anything computed from the returned cycle (its power, its monodromy matrix ``dP/dy``) can be
     differentiated with respect to K_s, N_g, the wing or any other parameter.
 
-    Arguments: as :func:`find_vehicle_limit_cycle` (``y_star``, ``u_star``, ``T`` from a solved one).
+    Arguments:
+        as :func:`find_vehicle_limit_cycle` (``y_star``, ``u_star``, ``T`` from a solved one);
+        line_search: start with the globalised line-search phase (module docstring, "Solver"; what the
+            four-bar needs). ``False``: plain Newton only, whose program compiles in about half the time;
+            the direct drive from a nearby cycle takes full steps, so both give the same root.
 
     Returns:
         (y(0) [16], u [p.n_inputs], T, status int32: OK, or NOT_CONVERGED / the integrator's).
@@ -413,7 +421,7 @@ def hover_solution(p: VehicleParams, y_star, u_star, T, *, free=None, steps: int
     prob = _Shooting(p, int(steps), free)
     k0 = u_to_controls(p, u_star, T)
     z, ok, _, _, st = _newton(prob, prob.pack(jnp.asarray(y_star, jnp.float64), k0), k0, float(rtol), float(atol),
-                              int(max_steps))
+                              int(max_steps), bool(line_search))
     y, k = prob.unpack(z, k0)
     u, T1 = controls_to_u(p, k)
     return y, u, T1, jnp.where(ok, st, jnp.int32(Status.NOT_CONVERGED)).astype(jnp.int32)
