@@ -8,7 +8,8 @@ go through :func:`flapjax.commands._runner.run_study` (config -> ``--out`` check
 code 2. Every subcommand takes ``--quiet``, ``--verbose``, ``--no-cache`` (no compilation
 cache: :mod:`flapjax.compilation`) and ``--distributed`` (join a ``jax.distributed`` run:
 :func:`flapjax.sharding.initialize`; process 0 alone prints and writes). Ctrl-C and SIGTERM
-stop a run cleanly with exit code 130 (chunked runs keep their finished chunks).
+stop a run cleanly with exit code 130 (chunked runs keep their finished chunks); the console script
+exits at once then, without waiting for a program being compiled in the background.
 """
 
 from __future__ import annotations
@@ -24,6 +25,17 @@ from .config import ConfigError
 
 def _sigterm(signum, frame):
     raise KeyboardInterrupt
+
+
+def _exit_if_compiling(code: int) -> None:
+    """End the process now with ``code`` if a program is being compiled in the background
+    (:mod:`flapjax.compilation`, ``wrapped.ahead``): the interpreter would wait for it (a minute and more)."""
+    from .compilation._program import ahead_running
+
+    if ahead_running():
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
+        if argv is None:  # the console script (a caller of main([...]) keeps its process)
+            _exit_if_compiling(130)
         return 130
     except BrokenPipeError:  # stdout closed early (e.g. piped into `head`): not an error of the run
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -137,6 +137,12 @@ def _prepare(fn, jitted, label, args, kwargs, leaves, treedef):
 _AHEAD_POOL = None
 
 
+def ahead_running() -> bool:
+    """Whether a ``wrapped.ahead`` program is being prepared in the background right now (the process would
+    wait for it at exit: :func:`flapjax.cli.main` exits at once on Ctrl-C instead)."""
+    return any(getattr(f, "flapjax_ahead", False) and not f.done() for f in list(_prefetch._PENDING.values()))
+
+
 def _ahead(fn, jitted, label, args, kwargs, leaves, treedef):
     """``wrapped.ahead(*args)``: prepare (load or trace, then compile) the program of this call in a
     background thread while the caller goes on; the call that needs it waits for it (one that comes
@@ -159,7 +165,9 @@ def _ahead(fn, jitted, label, args, kwargs, leaves, treedef):
             return None
         return key, entry, (trace_s, compile_s)
 
-    _prefetch._PENDING[key] = _AHEAD_POOL.submit(work)
+    fut = _AHEAD_POOL.submit(work)
+    fut.flapjax_ahead = True
+    _prefetch._PENDING[key] = fut
 
 
 def _call(fn, jitted, label, args, kwargs, leaves, treedef):

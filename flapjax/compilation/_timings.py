@@ -47,10 +47,13 @@ def timings():
 
 
 def summarize(log) -> dict:
-    """Totals of a :func:`timings` list: ``trace_s``, ``compile_s``, ``run_s``, ``programs``, ``from_cache``."""
+    """Totals of a :func:`timings` list: ``trace_s``, ``compile_s``, ``run_s``, ``programs``, ``from_cache``, and
+    ``background_s``: the part of trace + compile spent in a background thread (``wrapped.ahead``), beside
+    the rest of the work rather than before it."""
     return {"trace_s": round(sum(t.trace_s for t in log), 3), "compile_s": round(sum(t.compile_s for t in log), 3),
             "run_s": round(sum(t.run_s for t in log), 3), "programs": len(log),
-            "from_cache": sum(t.source in ("memory", "disk", "prefetched") for t in log)}
+            "from_cache": sum(t.source in ("memory", "disk", "prefetched") for t in log),
+            "background_s": round(sum(t.trace_s + t.compile_s for t in log if t.source == "ahead"), 3)}
 
 
 def timing_summary(log) -> dict:
@@ -67,7 +70,8 @@ def report(log) -> None:
     if not log:
         return
     s = summarize(log)
-    info(f"timing: compile {s['trace_s'] + s['compile_s']:.1f} s (tracing {s['trace_s']:.1f} s), "
+    bg = f"; {s['background_s']:.1f} s of it in the background" if s["background_s"] else ""
+    info(f"timing: compile {s['trace_s'] + s['compile_s']:.1f} s (tracing {s['trace_s']:.1f} s{bg}), "
          f"run {s['run_s']:.1f} s; {s['programs']} program calls, {s['from_cache']} without tracing")
     for t in log:
         debug(f"  {t.name}: {t.source}, trace {t.trace_s:.2f} s, compile {t.compile_s:.2f} s, run {t.run_s:.2f} s")

@@ -227,4 +227,33 @@ def test_ahead_prepares_in_the_background_and_the_call_waits_for_it():
     np.testing.assert_allclose(out, jax.jit(_ahead_fn, static_argnums=1)(x, 17), rtol=1e-15)
     np.testing.assert_array_equal(again, out)
     assert [t.source for t in log] == ["ahead", "memory"] and log[0].compile_s > 0, log
+    assert compilation.summarize(log)["background_s"] == round(log[0].trace_s + log[0].compile_s, 3)
     assert not [k for k in _prefetch._PENDING if k.startswith("tests.core.ahead")]
+
+
+_SLOW_AHEAD = """
+import sys, time
+import numpy as np
+import jax.numpy as jnp
+from flapjax import cli
+from flapjax.compilation import _program, program
+
+def slow(a):
+    for _ in range(4000):
+        a = jnp.sin(a) * 1.0001
+    return a
+
+program(slow, name="tests.core.slow_ahead").ahead(np.zeros(3))
+time.sleep(0.3)
+print("running" if _program.ahead_running() else "done", flush=True)
+cli._exit_if_compiling(130)
+print("waited", flush=True)
+"""
+
+
+def test_an_interrupted_console_run_does_not_wait_for_a_background_compile(tmp_path):
+    """Ctrl-C in the console script while ``wrapped.ahead`` compiles: the process ends at once (exit 130),
+    not when the compile ends."""
+    env = dict(os.environ, FLAPJAX_NO_CACHE="1")
+    r = subprocess.run([sys.executable, "-c", _SLOW_AHEAD], capture_output=True, text=True, env=env, timeout=300)
+    assert r.stdout.split() == ["running"] and r.returncode == 130, (r.stdout, r.stderr[-2000:])
