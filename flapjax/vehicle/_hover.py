@@ -409,7 +409,8 @@ def hover_solution(p: VehicleParams, y_star, u_star, T, *, free=None, steps: int
     differentiated with respect to K_s, N_g, the wing or any other parameter.
 
     Arguments:
-        as :func:`find_vehicle_limit_cycle` (``y_star``, ``u_star``, ``T`` from a solved one);
+        p: parameters (``y_star``, ``u_star``, ``T`` from a solved cycle; the rest as
+            :func:`find_vehicle_limit_cycle`).
         line_search: start with the globalised line-search phase (module docstring, "Solver"; what the
             four-bar needs). ``False``: plain Newton only, whose program compiles in about half the time;
             the direct drive from a nearby cycle takes full steps, so both give the same root.

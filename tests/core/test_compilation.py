@@ -254,6 +254,8 @@ print("waited", flush=True)
 def test_an_interrupted_console_run_does_not_wait_for_a_background_compile(tmp_path):
     """Ctrl-C in the console script while ``wrapped.ahead`` compiles: the process ends at once (exit 130),
     not when the compile ends."""
+    script = tmp_path / "slow_ahead.py"  # a file: a program's key needs its function's source (not `python -c`)
+    script.write_text(_SLOW_AHEAD)
     env = dict(os.environ, FLAPJAX_NO_CACHE="1")
-    r = subprocess.run([sys.executable, "-c", _SLOW_AHEAD], capture_output=True, text=True, env=env, timeout=300)
+    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=300)
     assert r.stdout.split() == ["running"] and r.returncode == 130, (r.stdout, r.stderr[-2000:])

@@ -72,7 +72,8 @@ def test_floquet_neutral_monodromy_and_closed_loop(direct):
     """The four neutral multipliers (x, y, z, yaw) are 1 to 1e-8 and their generators are eigenvectors;
     the monodromy matrix equals central differences of the Poincare map. Then the full-state LQR
     (identity weights on the scaled system): every multiplier < 1, neutral modes included; (A, B) is
-    stabilisable. One Floquet analysis for both (it is the expensive part)."""
+    stabilisable. One Floquet analysis for both (it is the expensive part). Then the co-design's plain
+    Newton at a corner of its design box (:func:`_check_plain_newton_at_a_design_box_corner`)."""
     p, lc = direct
     fl = vh.vehicle_floquet(p, lc.y_star, lc.u_star, lc.period_s, STEPS)
     lam = fl["multipliers"]
@@ -93,9 +94,11 @@ def test_floquet_neutral_monodromy_and_closed_loop(direct):
     assert L["stabilizability"]["stabilizable"]
     assert np.max(np.abs(np.linalg.eigvals(fl["A"] - fl["B"] @ L["K"]))) < 1.0
 
+    # here rather than in a test of its own: the module's fixture is built once per xdist worker (48 s)
+    _check_plain_newton_at_a_design_box_corner(direct)
 
-@pytest.mark.slow
-def test_plain_newton_reaches_the_line_search_root_at_the_design_box_corners(direct):
+
+def _check_plain_newton_at_a_design_box_corner(direct):
     """The co-design re-solves the direct drive's cycle by plain Newton from the base cycle
     (``hover_solution(line_search=False)``): at the corner of the shipped design box farthest in
     Newton steps (stiff spring, low gear, small wing; wing mass with the wing area: 11 two-phase steps) it
@@ -107,20 +110,20 @@ def test_plain_newton_reaches_the_line_search_root_at_the_design_box_corners(dir
 
     p, lc = direct
     b = p.body
-    for Ks, Ng, S, c in ((7.5e-3, 8.0, 0.065, 0.026),):
-        q = eqx.tree_at(lambda t: (t.drive.spring_N_m_rad, t.drive.gear.ratio, t.body.wing_length, t.body.wing_chord,
-                                   t.body.wing_mass), p,
-                        (jnp.full(2, Ks), jnp.full(2, Ng), jnp.asarray(S), jnp.asarray(c),
-                         b.wing_mass * S * c / (b.wing_length * b.wing_chord)))
-        prob = H._Shooting(q, STEPS, vh.FREE_DEFAULT["cosine"])
-        k0 = vh.u_to_controls(q, lc.u_star, lc.period_s)
-        z0 = prob.pack(jnp.asarray(lc.y_star), k0)
-        z_ls, ok_ls, _, r_ls, _ = H._solve(prob, z0, k0, 1e-11, 1e-11, 40)
-        z_pl, ok_pl, n_pl, r_pl, st = H._solve(prob, z0, k0, 1e-11, 1e-11, 40, False)
-        assert bool(ok_ls) and bool(ok_pl) and int(st) == 0, (Ks, Ng, S, c)
-        assert float(r_pl) <= 1e-9 and float(r_ls) <= 1e-9
-        assert 2 <= int(n_pl) <= 12  # a genuine re-solve, not the start
-        np.testing.assert_allclose(np.asarray(z_pl), np.asarray(z_ls), atol=1e-9)
+    Ks, Ng, S, c = 7.5e-3, 8.0, 0.065, 0.026
+    q = eqx.tree_at(lambda t: (t.drive.spring_N_m_rad, t.drive.gear.ratio, t.body.wing_length, t.body.wing_chord,
+                               t.body.wing_mass), p,
+                    (jnp.full(2, Ks), jnp.full(2, Ng), jnp.asarray(S), jnp.asarray(c),
+                     b.wing_mass * S * c / (b.wing_length * b.wing_chord)))
+    prob = H._Shooting(q, STEPS, vh.FREE_DEFAULT["cosine"])
+    k0 = vh.u_to_controls(q, lc.u_star, lc.period_s)
+    z0 = prob.pack(jnp.asarray(lc.y_star), k0)
+    z_ls, ok_ls, _, r_ls, _ = H._solve(prob, z0, k0, 1e-11, 1e-11, 40)
+    z_pl, ok_pl, n_pl, r_pl, st = H._solve(prob, z0, k0, 1e-11, 1e-11, 40, False)
+    assert bool(ok_ls) and bool(ok_pl) and int(st) == 0
+    assert float(r_pl) <= 1e-9 and float(r_ls) <= 1e-9
+    assert 2 <= int(n_pl) <= 12  # a genuine re-solve, not the start
+    np.testing.assert_allclose(np.asarray(z_pl), np.asarray(z_ls), atol=1e-9)
 
 
 def test_config_error_one_line(tmp_path, capsys):
