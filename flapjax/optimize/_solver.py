@@ -58,6 +58,9 @@ class SolverOptions(eqx.Module):
             ``"central"`` (chord Newton on a Jacobian by central differences of the exact first
             derivatives, step ``polish_step`` in box coordinates; for models without curvature).
         kkt_tol, feasibility_tol: accepted KKT residual and constraint violation.
+        map_starts: run the starts one after another (``lax.map``) instead of vmapped: for models with
+            LAPACK calls inside (the vehicle's LQR), whose batched kernels can wedge XLA:CPU's thread
+            pool (:func:`kkt_blocks_central`).
     """
 
     starts: int = eqx.field(static=True, default=8)
@@ -85,6 +88,7 @@ class SolverOptions(eqx.Module):
     polish_step: float = eqx.field(static=True, default=1e-4)
     kkt_tol: float = eqx.field(static=True, default=1e-9)
     feasibility_tol: float = eqx.field(static=True, default=1e-9)
+    map_starts: bool = eqx.field(static=True, default=False)
 
     def __check_init__(self):
         if self.inner_solver not in ("adam", "lbfgs"):
@@ -439,5 +443,6 @@ def one_start(problem: AbstractProblem, u0, scale, opts: SolverOptions) -> dict:
 
 @program
 def solve_starts(problem: AbstractProblem, u0s, scale, opts: SolverOptions) -> dict:
-    """All starts of one problem in one compiled, vmapped program."""
-    return jax.vmap(lambda u0: one_start(problem, u0, scale, opts))(u0s)
+    """All starts of one problem in one compiled program: vmapped, or mapped (``opts.map_starts``)."""
+    one = lambda u0: one_start(problem, u0, scale, opts)  # noqa: E731
+    return jax.lax.map(one, u0s) if opts.map_starts else jax.vmap(one)(u0s)

@@ -1,5 +1,7 @@
 """The optimisation core against scipy SLSQP, central differences and its own contracts."""
 
+import dataclasses
+
 import equinox as eqx
 import jax
 import jax.numpy as jnp
@@ -72,6 +74,12 @@ def test_matches_slsqp_and_verifies(inner, equality):
     assert r.objective <= ref.fun + 1e-9
     for name, c in r.constraints.items():
         assert c["satisfied"], name
+    if inner == "lbfgs" and equality:  # the starts one after another (map_starts): the same starts, the same answer
+        m = solve(p, dataclasses.replace(opts, map_starts=True))
+        assert m.status == "ok" and m.verified
+        np.testing.assert_allclose([st["objective"] for st in m.starts], [st["objective"] for st in r.starts],
+                                   rtol=1e-9)
+        np.testing.assert_allclose(m.x, r.x, rtol=1e-9)
 
 
 @pytest.mark.parametrize("hessian", ["autodiff", "central"])
