@@ -154,7 +154,6 @@ class _Setup(eqx.Module):
     free: tuple = eqx.field(static=True)
     newton_steps: int = eqx.field(static=True)
     tol: float = eqx.field(static=True)
-    line_search: bool = eqx.field(static=True, default=True)  # the hover Newton's globalised phase (four-bar)
 
     @property
     def fourbar(self) -> bool:
@@ -223,7 +222,7 @@ def _physics(setup: _Setup, xp, fixed):
     y0, u0, _ = setup.cycle.value
     y, u, T1, st = hover_solution(p, jnp.asarray(y0), jnp.asarray(u0), T, free=setup.free, steps=setup.steps,
                                   rtol=setup.tol, atol=setup.tol, max_steps=setup.newton_steps,
-                                  line_search=setup.line_search)
+                                  line_search=setup.fourbar)
     out = _at_cycle(setup, p, y, u, T1, st)
     return dict(out, status=out["status"].astype(jnp.float64))
 
@@ -497,7 +496,7 @@ def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple = tuple(
         raise ValueError("the link ratios are variables of the four-bar drive only")
     setup = _Setup(base=_Frozen(p), cycle=_Frozen((y, u, float(T))), physical=physical, steps=int(steps),
                    samples=int(samples), free=tuple(FREE_DEFAULT["levels" if fourbar else "cosine"] if free is None else free),
-                   newton_steps=int(newton_steps), tol=float(tol), line_search=bool(fourbar))
+                   newton_steps=int(newton_steps), tol=float(tol))
     lo = [variables[n][0] for n in physical] + [-weight_bound] * len(weights)
     hi = [variables[n][1] for n in physical] + [weight_bound] * len(weights)
     x0 = [min(max(base[n], variables[n][0]), variables[n][1]) for n in physical] + [0.0] * len(weights)

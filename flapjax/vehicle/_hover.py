@@ -412,8 +412,8 @@ def hover_solution(p: VehicleParams, y_star, u_star, T, *, free=None, steps: int
         p: parameters (``y_star``, ``u_star``, ``T`` from a solved cycle; the rest as
             :func:`find_vehicle_limit_cycle`).
         line_search: start with the globalised line-search phase (module docstring, "Solver"; what the
-            four-bar needs). ``False``: plain Newton only, whose program compiles in about half the time;
-            the direct drive from a nearby cycle takes full steps, so both give the same root.
+            four-bar needs). ``False``: plain Newton only (the co-design's chain program compiled in
+            14 s against 22 s); the direct drive from a nearby cycle takes full steps, so both give the same root.
 
     Returns:
         (y(0) [16], u [p.n_inputs], T, status int32: OK, or NOT_CONVERGED / the integrator's).
