@@ -121,9 +121,10 @@ def _prepare(fn, jitted, label, args, kwargs, leaves, treedef):
     source, trace_s, compile_s = "memory", 0.0, 0.0
     if key is not None and _prefetch._USED:
         _prefetch._note_use(key)
-    if entry is None and key is not None and key in _prefetch._PENDING:
-        entry, seconds = _prefetch._take_prefetched(key)
-        if entry is not None:
+    if key is not None and key in _prefetch._PENDING:  # (an ahead program that finished is in memory already)
+        got, seconds = _prefetch._take_prefetched(key)
+        if got is not None:
+            entry = got
             source, compile_s = "prefetched", seconds
             if isinstance(seconds, tuple):  # prepared by .ahead(): its own trace and compile times
                 source, (trace_s, compile_s) = "ahead", seconds

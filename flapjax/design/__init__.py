@@ -39,7 +39,8 @@ from ._results import check_named_sensitivities, named_sensitivities, physical_c
 from ._sweep import evaluate_designs, expand, feasible_mask, pareto_mask
 from ._study import run
 from ._vehicle_design import (FIXED, PHYSICAL, VEHICLE_CONSTRAINTS, WEIGHT_GROUPS, VehicleDesignProblem,
-                              expand_weights, sequential_weights, vehicle_design_problem, weight_groups)
+                              expand_weights, sequential_weights, solve_base_cycle, vehicle_design_problem,
+                              weight_groups)
 from ._vehicle_config import VEHICLE_DESIGN_SCHEMA, VEHICLE_SWEEP_SCHEMA, load_vehicle_design_config
 from ._vehicle_sweep import SWEEP_OUTPUTS, continuation_order, newton_chord, sweep_vehicle_designs, weight_candidates
 from ._vehicle_study import build_vehicle_design, run_vehicle_design
@@ -51,7 +52,7 @@ __all__ = [
     "design_config_from_dict", "load_design_config", "parameter_value", "check_named_sensitivities",
     "named_sensitivities", "physical_constraints", "sensitivity_keys", "evaluate_designs", "expand", "feasible_mask",
     "pareto_mask", "run", "FIXED", "PHYSICAL", "VEHICLE_CONSTRAINTS", "WEIGHT_GROUPS", "VehicleDesignProblem",
-    "expand_weights", "weight_groups", "sequential_weights", "vehicle_design_problem", "VEHICLE_DESIGN_SCHEMA",
+    "expand_weights", "weight_groups", "sequential_weights", "vehicle_design_problem", "solve_base_cycle", "VEHICLE_DESIGN_SCHEMA",
     "load_vehicle_design_config", "run_vehicle_design", "build_vehicle_design", "VEHICLE_SWEEP_SCHEMA", "SWEEP_OUTPUTS",
     "continuation_order", "newton_chord", "sweep_vehicle_designs", "weight_candidates",
 ]

@@ -12,10 +12,12 @@ vehicle of :mod:`flapjax.vehicle`:
   inertia m_w S^2 / 3 about the stroke axis, blade-element aerodynamics over span S and chord c. A design
   wing keeps the base wing's areal density: m_w = m_w0 (S c) / (S0 c0), so its inertia scales as
   S^3 c and the vehicle's weight includes the two wings.
-* **Inner unknowns.** The hovering limit cycle by :func:`flapjax.vehicle.hover_solution` (Newton,
-  implicit-function-theorem derivative), warm-started from the base cycle stored in the problem: plain
-  Newton for the direct drive (full steps from the base cycle, even at the corners of the shipped box),
-  with the line-search phase first for the ill-conditioned four-bar.
+* **Inner unknowns.** The hovering limit cycle: Newton on the shooting residual of
+  :func:`flapjax.vehicle.hover_solution` (the same 16 unknowns, tolerance and step limit), run on the
+  host over one compiled wingbeat with its first derivatives (:func:`_root_step`), warm-started from the
+  base cycle stored in the problem, with a backtracking Armijo line search (full steps from the base
+  cycle for the direct drive; what the ill-conditioned four-bar needs). The base cycle itself is solved
+  the same way from the settled guess (:func:`solve_base_cycle`).
 * **Objective.** Total mean electrical power of both motors [W].
 * **Constraints** (g <= 0, normalised by their limits, the array field ``limits``):
   ``spectral_radius`` (smooth max of the closed-loop multipliers of the full-state per-wingbeat LQR
@@ -29,16 +31,20 @@ vehicle of :mod:`flapjax.vehicle`:
 * **Fixed parameters** the sensitivities see: ``body_mass``, ``air_density``, ``resistance`` (R_a),
   ``torque_constant`` (K_a) and the ``limits``; the core returns dP*/dθ for each (envelope theorem).
 
-Derivatives. The chain (Newton limit cycle -> one wingbeat with its Jacobians A = dP/dy, B = dP/du ->
-samples of the cycle) runs in forward mode only (diffrax ``ForwardMode``, optimistix implicit adjoint),
-so it is wrapped in one ``jax.custom_jvp`` whose rule computes its Jacobian with respect to the
-physical variables (and, only when asked, the fixed parameters: symbolic zeros) in forward mode, one
-JVP per unit vector of a basis that the one Jacobian program takes as input, and returns J @ dθ:
-linear, hence reverse-differentiable by transposition; the LQR part (DARE, eigenvalues) is plain JAX.
-The chain and its Jacobian are two compiled programs of their own (kept on disk by
-:mod:`flapjax.compilation`), reached from the traced problem through ``jax.pure_callback`` (starts
-vmapped sequentially): inlined, the solver's programs would hold several copies of them, each minutes
-to compile. Second derivatives are not provided (the Jacobian is held constant): the solver returns the
+Derivatives. The chain (limit cycle -> one wingbeat with its Jacobians A = dP/dy, B = dP/du -> samples of
+the cycle) is wrapped in one ``jax.custom_jvp`` whose rule returns J @ dθ for the physical variables (and,
+only when asked, the fixed parameters: symbolic zeros): linear, hence reverse-differentiable by
+transposition; the LQR part (DARE, eigenvalues) is plain JAX. J comes from the implicit function
+theorem at the root, never from an unrolled or differentiated Newton: the root's wingbeat, in forward
+mode over zeta = (z, xp, fixed), gives R_z, R_theta and the first derivatives of every output, so
+dz/dtheta = -R_z^-1 R_theta and each output's total derivative are host linear algebra; A and B, being
+derivatives already, get theirs from a second program, the JVP of the Jacobians along the total
+directions (:func:`_ab_tangents`, forward over forward). Both programs are kept on disk by
+:mod:`flapjax.compilation` and reached from the traced problem through ``jax.pure_callback`` (starts
+vmapped sequentially): inlined, the solver's programs would hold several copies of them. Compiled
+with the Newton inside (and a JVP of it) the chain took ~150 s of tracing and compiling on 2 cores;
+these two take ~60 s, mostly in the background. Second derivatives of the problem are not provided
+(the Jacobian is held constant): the solver returns the
 best feasible iterate of the augmented Lagrangian (L-BFGS inner solver), and ``[design] polish = true``
 (on in the shipped config) polishes it with the core's KKT polish as a chord Newton on the Hessian and
 constraint Jacobian by central differences of these exact gradients, from zero multipliers
@@ -46,13 +52,15 @@ constraint Jacobian by central differences of these exact gradients, from zero m
 evaluations, then a few per active-set round).
 
 Status. Each evaluation's status is the Newton's (NOT_CONVERGED, or the integrator's), NOT_CONVERGED
-where the re-solved cycle's periodicity residual exceeds ``residual_tol``, or the DARE's: never a silent
+where the re-solved cycle's periodicity residual exceeds 1e-9, or the DARE's: never a silent
 NaN (non-finite values carry a non-ok status).
 """
 
 from __future__ import annotations
 
+import collections
 import dataclasses
+import functools
 import hashlib
 
 import equinox as eqx
@@ -66,7 +74,7 @@ from ..optimize import AbstractProblem, Evaluation
 from ..status import Status
 
 __all__ = ["PHYSICAL", "WEIGHT_GROUPS", "FIXED", "VEHICLE_CONSTRAINTS", "VehicleDesignProblem",
-           "vehicle_design_problem", "expand_weights", "weight_groups", "sequential_weights"]
+           "vehicle_design_problem", "solve_base_cycle", "expand_weights", "weight_groups", "sequential_weights"]
 
 PHYSICAL = {
     "spring.stiffness": "torsion spring K_s [N m/rad]",
@@ -147,13 +155,20 @@ class _Setup(eqx.Module):
     """The static part of the problem: base vehicle, base cycle, numerics (hashable by content)."""
 
     base: _Frozen = eqx.field(static=True)  # flapjax.vehicle.VehicleParams
-    cycle: _Frozen = eqx.field(static=True)  # (y* [16], u* [6], T* [s]) of the base vehicle
+    cycle: _Frozen | None = eqx.field(static=True)  # (y* [16], u* [6], T* [s]) of the base vehicle (the warm start)
     physical: tuple = eqx.field(static=True)  # names of the physical variables, in order
     steps: int = eqx.field(static=True)
     samples: int = eqx.field(static=True)
     free: tuple = eqx.field(static=True)
     newton_steps: int = eqx.field(static=True)
     tol: float = eqx.field(static=True)
+    held: _Frozen | None = eqx.field(static=True, default=None)  # the base's 7 control coordinates (T, c) [7]
+
+    @property
+    def model(self) -> "_Setup":
+        """This setup without its warm start (``cycle``): what the chain's programs are keyed by, so that the
+        base cycle's solve and the designs' share them."""
+        return dataclasses.replace(self, cycle=None)
 
     @property
     def fourbar(self) -> bool:
@@ -187,12 +202,15 @@ class _Setup(eqx.Module):
                             d, tuple(L))
         b = eqx.tree_at(lambda t: (t.wing_length, t.wing_chord, t.wing_mass, t.body_mass, t.air_density), b,
                         (S, c, b.wing_mass * (S * c) / (S0 * c0), fixed[0], fixed[1]))
-        T = 1.0 / v["drive.frequency"] if "drive.frequency" in v else jnp.asarray(self.cycle.value[2], jnp.float64)
+        if "drive.frequency" in v:
+            T = 1.0 / v["drive.frequency"]
+        else:  # the base period (with the period free: its starting value, replaced by the solve's unknown)
+            T = jnp.asarray(self.cycle.value[2] if self.cycle is not None else self.held.value[0], jnp.float64)
         return dataclasses.replace(p, drive=d, body=b), T
 
 
 def _at_cycle(setup: _Setup, p, y, u, T1, st):
-    """Everything the problem and the sweep need at a solved cycle (y, u, T1) of vehicle ``p``: power, force
+    """Everything the sweep needs at a solved cycle (y, u, T1) of vehicle ``p``: power, force
     error, periodicity residual, the scaled per-wingbeat Jacobians A, B, the sampled stroke and current, and
     the status (``st``: the solve's; NOT_CONVERGED where the residual exceeds 1e-9)."""
     from ..vehicle import crank_shift, input_scale, state_scale, trajectory, wingbeat
@@ -214,69 +232,232 @@ def _at_cycle(setup: _Setup, p, y, u, T1, st):
                 phi=tr["phi"], current=tr["current"], status=status)
 
 
-def _physics(setup: _Setup, xp, fixed):
-    """Re-solved hover cycle and everything the problem needs from it (a dict of arrays, :func:`_at_cycle`)."""
-    from ..vehicle import hover_solution
+# ---- the hover chain, host-side Newton over two small programs
+#
+# A design's chain is: its hovering cycle (Newton on the shooting residual of
+# flapjax.vehicle.hover_solution, the same 16 unknowns z), then everything the problem needs at it. The
+# Newton runs on the host over one program (_root_step): one wingbeat from the shooting unknowns with its
+# first derivatives in zeta = (z, xp, fixed), forward mode; at the root the same call's derivatives give
+# the implicit-function-theorem derivative dz/dtheta = -R_z^-1 R_theta and the total derivative of every
+# output. The second derivatives the spectral radius needs (dA/dtheta, dB/dtheta, A = dP/dy and B = dP/du
+# of one wingbeat) are a second program (_ab_tangents): the JVP of the Jacobians along the total
+# directions. No program holds a Newton loop or differentiates through one: compiled inside a traced
+# Newton (and a JVP of it) the chain took ~150 s of tracing and compiling on 2 cores, these two ~25 s.
 
+
+def _split_w(setup: _Setup, w):
+    """w = (y0 [16], u [n_inputs], T, xp [n], fixed [4]) -> its parts."""
+    nu, n = setup.base.value.n_inputs, len(setup.physical)
+    return w[:16], w[16:16 + nu], w[16 + nu], w[17 + nu:17 + nu + n], w[17 + nu + n:]
+
+
+def _inputs(setup: _Setup, zeta):
+    """The wingbeat's inputs w at zeta = (z [16] shooting unknowns of :func:`flapjax.vehicle.hover_solution`,
+    xp [n], fixed [4]), the held control coordinates being the base's (``setup.held``)."""
+    from ..vehicle import controls_to_u
+    from ..vehicle._hover import _Shooting
+
+    n = len(setup.physical)
+    z, xp, fixed = zeta[:16], zeta[16:16 + n], zeta[16 + n:]
     p, T = setup.vehicle(xp, fixed)
-    y0, u0, _ = setup.cycle.value
-    y, u, T1, st = hover_solution(p, jnp.asarray(y0), jnp.asarray(u0), T, free=setup.free, steps=setup.steps,
-                                  rtol=setup.tol, atol=setup.tol, max_steps=setup.newton_steps,
-                                  line_search=setup.fourbar)
-    out = _at_cycle(setup, p, y, u, T1, st)
-    return dict(out, status=out["status"].astype(jnp.float64))
+    y0, k = _Shooting(p, setup.steps, setup.free).unpack(z, jnp.asarray(setup.held.value).at[0].set(T))
+    u, T1 = controls_to_u(p, k)
+    return jnp.concatenate([y0, u, jnp.stack([T1]), xp, fixed])
 
 
-def _chain_jacobian(setup: _Setup, xp, fixed, V):
-    """The hover chain's outputs and their derivatives along the columns of ``V`` [n + 4, k] in z = (xp, fixed):
-    ``(out, {key: dout/dz @ V})``, each of shape ``out[key].shape + (k,)`` (forward mode, one JVP per column)."""
-    n = xp.shape[0]
+@program(name="flapjax.design.vehicle_start")
+def _start(setup: _Setup, xp, fixed, y, u, T):
+    """The shooting unknowns z [16] of the warm start (y, u, T) at the design (``setup``: a ``model``)."""
+    from ..vehicle import u_to_controls
+    from ..vehicle._hover import _Shooting
 
-    def f(z):
-        return _physics_jit(setup, z[:n], z[n:])
-
-    return jax.vmap(lambda v: jax.jvp(f, (jnp.concatenate([xp, fixed]),), (v,)), in_axes=1, out_axes=(None, -1))(V)
-
-
-# The chain runs in its own compiled programs, called from the traced problem by a host callback: the
-# solver's programs (augmented Lagrangian, line search, multi-start vmap) then hold a few callbacks
-# instead of several inlined copies of the chain and its Jacobian (which take minutes each to compile).
-# One Jacobian program serves the gradient in the design variables and the sensitivities to the fixed
-# parameters: its basis V selects which (k = max(n, 4) columns, zero-padded).
-# Both programs call the physics through one inner jit, so that a process that traces both traces the
-# physics' Python once and the Jacobian program transforms its jaxpr (the Jacobian program's trace then
-# takes seconds, not half a minute).
-_physics_jit = jax.jit(_physics, static_argnums=0)
+    p, Tv = setup.vehicle(xp, fixed)
+    T = Tv if "drive.frequency" in setup.physical else T
+    return _Shooting(p, setup.steps, setup.free).pack(y, u_to_controls(p, u, T))
 
 
-def _values(setup: _Setup, xp, fixed):
-    return _physics_jit(setup, xp, fixed)
+def _beat(setup: _Setup, w):
+    """One wingbeat from w (dense Tsit5, fixed steps): y(T), the electrical energy and force integrals, and
+    phi and the currents at ``samples`` times of the period; status."""
+    from ..vehicle._wingbeat import _rate, _solve, _split
+
+    y0, u, T, xp, fixed = _split_w(setup, w)
+    p, _ = setup.vehicle(xp, fixed)
+    sol, st = _solve(p, y0, u, T, setup.steps, None, None, "forward", True)
+    zT = sol.ys[-1]
+    I = _split(zT[16:])
+
+    def at(t):
+        e, _ = _rate(p, t, sol.evaluate(t / T)[:16], u, T, None)
+        return e["phi"], e["current"]
+
+    phi, cur = jax.lax.map(at, jnp.linspace(0.0, 1.0, setup.samples, endpoint=False) * T)
+    return dict(y1=zT[:16], electrical=I["electrical"], force=I["force"], phi=phi, current=cur), st
 
 
-_values_program = program(_values, name="flapjax.design.vehicle_chain")
-_jacobian_program = program(_chain_jacobian, name="flapjax.design.vehicle_chain_jacobian")
-_SHAPES: dict = {}
+# An inner jit: both programs trace the wingbeat's Python once per process and transform its jaxpr
+_beat_jit = jax.jit(_beat, static_argnums=0)
 
 
-def _shapes(setup, xp, fixed, V):
-    # from the stored program (no tracing when it is on disk); zeros stand in for the arguments' values
-    key = (setup, xp.shape, fixed.shape, None if V is None else V.shape)
-    if key not in _SHAPES:
-        z = [np.zeros(a.shape, a.dtype) for a in (xp, fixed) + (() if V is None else (V,))]
-        prog = _jacobian_program if V is not None else _values_program
-        _SHAPES[key] = prog.output_shapes(setup, *z)
-    return _SHAPES[key]
+def _root_step(setup: _Setup, zeta):
+    """One Newton evaluation at zeta = (z, xp, fixed): the outputs (shooting residual ``r``, power, force error,
+    y, u, T, the sampled phi and currents), their Jacobians ``d`` in zeta, the scaled A, B, the wingbeat
+    inputs w with dw/dzeta, and the status (forward mode: one wingbeat with len(w) tangents)."""
+    from ..vehicle import crank_shift, input_scale, state_scale
+
+    w = _inputs(setup, zeta)
+    dw = jax.jacfwd(functools.partial(_inputs, setup))(zeta)
+
+    def beat(w_):
+        F, st = _beat_jit(setup, w_)
+        return F, (F, st)
+
+    dF, (F, st) = jax.jacfwd(beat, has_aux=True)(w)
+
+    def outputs(q):  # the wingbeat replaced by its linearisation at w: exact values and first derivatives
+        w_ = _inputs(setup, q)
+        dw_ = w_ - jax.lax.stop_gradient(w_)
+        Fl = {k: F[k] + jnp.tensordot(dF[k], dw_, axes=1) for k in F}
+        y0, u, T, xp, fixed = _split_w(setup, w_)
+        p, _ = setup.vehicle(xp, fixed)
+        return dict(r=(Fl["y1"] - y0 - crank_shift(p)) / state_scale(p, T), power=jnp.sum(Fl["electrical"]) / T,
+                    force_error=Fl["force"][2] / T - p.body.weight, y=y0, u=u, T=T, phi=Fl["phi"], current=Fl["current"])
+
+    y0, u, T, xp, fixed = _split_w(setup, w)
+    p, _ = setup.vehicle(xp, fixed)
+    sx, su = state_scale(p, T), jnp.asarray(input_scale(p))
+    nu = u.shape[0]
+    A = dF["y1"][:, :16] * sx[None, :] / sx[:, None]
+    B = dF["y1"][:, 16:16 + nu] * su[None, :] / sx[:, None]
+    return dict(out=outputs(zeta), d=jax.jacfwd(outputs)(zeta), A=A, B=B, w=w, dw=dw, status=st)
+
+
+def _ab(setup: _Setup, w):
+    """The scaled per-wingbeat Jacobians A = dP/dy, B = dP/du at w (:func:`_at_cycle`'s scaling)."""
+    from ..vehicle import input_scale, state_scale
+
+    y0, u, T, xp, fixed = _split_w(setup, w)
+    p, _ = setup.vehicle(xp, fixed)
+    nu = u.shape[0]
+    J = jax.jacfwd(lambda yu: _beat_jit(setup, jnp.concatenate([yu, w[16 + nu:]]))[0]["y1"])(w[:16 + nu])
+    A, B = J[:, :16], J[:, 16:]  # (the samples are dead code to XLA here)
+    sx, su = state_scale(p, T), jnp.asarray(input_scale(p))
+    return A * sx[None, :] / sx[:, None], B * su[None, :] / sx[:, None]
+
+
+def _ab_tangents(setup: _Setup, w, W):
+    """dA, dB along the columns of W [len(w), k]: shapes [16, 16, k], [16, n_inputs, k] (forward over forward)."""
+    return jax.vmap(lambda v: jax.jvp(functools.partial(_ab, setup), (w,), (v,))[1], in_axes=1, out_axes=-1)(W)
+
+
+_root_program = program(_root_step, name="flapjax.design.vehicle_root_step")
+_ab_program = program(_ab_tangents, name="flapjax.design.vehicle_ab_tangents")
+_ROOTS: collections.OrderedDict = collections.OrderedDict()
+_KEYS = ("power", "force_error", "residual", "y", "u", "T", "A", "B", "phi", "current", "status")
+
+
+def _at_zeta(model, z, xp, fixed):
+    o = _root_program(model, jnp.asarray(np.concatenate([z, xp, fixed])))
+    return jax.tree.map(np.asarray, o)
+
+
+def _newton_host(setup: _Setup, xp, fixed, max_steps=None):
+    """The design's hovering cycle by Newton on the host from ``setup.cycle`` (the unknowns, tolerance and step
+    limit of :func:`flapjax.vehicle.hover_solution`; optimistix's Cauchy test: max |r| < tol where the step is
+    below tol (1 + |z|)), with a backtracking Armijo line search on 0.5 |r|^2 (free where full steps
+    decrease it, as the direct drive's do from the base cycle; what the four-bar needs, module
+    docstring of :mod:`flapjax.vehicle._hover`).
+
+    Returns:
+        (the :func:`_root_step` outputs at the last iterate, converged, Newton steps taken).
+    """
+    max_steps = setup.newton_steps if max_steps is None else int(max_steps)
+    key = (setup, max_steps, np.asarray(xp).tobytes(), np.asarray(fixed).tobytes())
+    if key in _ROOTS:
+        _ROOTS.move_to_end(key)
+        return _ROOTS[key]
+    model, xp, fixed = setup.model, np.asarray(xp, np.float64), np.asarray(fixed, np.float64)
+    z = np.asarray(_start(model, jnp.asarray(xp), jnp.asarray(fixed), *(jnp.asarray(c, jnp.float64) for c in setup.cycle.value)))
+    o, ok, steps = _at_zeta(model, z, xp, fixed), False, 0
+    while steps < max_steps:
+        r = o["out"]["r"]
+        try:
+            dz = np.linalg.solve(o["d"]["r"][:, :16], -r)
+        except np.linalg.LinAlgError:
+            break
+        if not (np.all(np.isfinite(r)) and np.all(np.isfinite(dz))):
+            break
+        if np.max(np.abs(r)) < setup.tol and np.max(np.abs(dz) / (setup.tol * (1.0 + np.abs(z + dz)))) < 1:
+            ok = True
+            break
+        t, f0 = 1.0, 0.5 * float(r @ r)
+        while True:
+            o1 = _at_zeta(model, z + t * dz, xp, fixed)
+            r1 = o1["out"]["r"]
+            f1 = 0.5 * float(r1 @ r1) if np.all(np.isfinite(r1)) else np.inf
+            if f1 <= (1.0 - 2e-4 * t) * f0 or t < 1e-3:
+                break
+            t *= 0.5
+        z, o, steps = z + t * dz, o1, steps + 1
+    _ROOTS[key] = (o, ok, steps)
+    while len(_ROOTS) > 16:
+        _ROOTS.popitem(last=False)
+    return o, ok, steps
+
+
+def _values_host(setup: _Setup, xp, fixed) -> dict:
+    """The chain's outputs at a design (:data:`_KEYS`; status NOT_CONVERGED where the Newton did not converge
+    or the periodicity residual exceeds 1e-9, else the integrator's)."""
+    o, ok, _ = _newton_host(setup, xp, fixed)
+    out = {k: o["out"][k] for k in ("power", "force_error", "y", "u", "T", "phi", "current")}
+    residual, st = _residual_status(o, ok)
+    return dict(out, residual=np.float64(residual), A=o["A"], B=o["B"], status=np.float64(st))
+
+
+def _residual_status(o, ok):
+    """(max |r|, status) of a Newton's last iterate: the integrator's, else NOT_CONVERGED where the Newton did
+    not converge or the periodicity residual exceeds 1e-9."""
+    residual, st = float(np.max(np.abs(o["out"]["r"]))), int(o["status"])
+    if st == Status.OK and not (ok and residual <= 1e-9):
+        st = int(Status.NOT_CONVERGED)
+    return residual, st
+
+
+def _jacobian_host(setup: _Setup, xp, fixed, V):
+    """The outputs and their total derivatives along the columns of V [n + 4, k] in (xp, fixed): the implicit
+    function theorem at the root for all but A, B, whose derivatives :func:`_ab_tangents` gives."""
+    o, _, _ = _newton_host(setup, xp, fixed)
+    out = _values_host(setup, xp, fixed)
+    d = o["d"]
+    try:
+        S = -np.linalg.solve(d["r"][:, :16], d["r"][:, 16:])  # dz/d(xp, fixed)
+    except np.linalg.LinAlgError:
+        S = np.full((16, V.shape[0]), np.nan)
+    S = S @ V
+    V = np.asarray(V)
+    JV = {k: d[k][..., :16] @ S + d[k][..., 16:] @ V for k in ("power", "force_error", "y", "u", "T", "phi", "current")}
+    dA, dB = _ab_program(setup.model, jnp.asarray(o["w"]), jnp.asarray(o["dw"][:, :16] @ S + o["dw"][:, 16:] @ V))
+    k = V.shape[1]
+    JV.update(A=np.asarray(dA), B=np.asarray(dB), residual=np.zeros(k), status=np.zeros(k))
+    return out, JV
+
+
+def _shapes(setup: _Setup, k=None):
+    nu, s = setup.base.value.n_inputs, setup.samples
+    shapes = dict(power=(), force_error=(), residual=(), y=(16,), u=(nu,), T=(), A=(16, 16), B=(16, nu), phi=(s, 2),
+                  current=(s, 2), status=())
+    out = {key: jax.ShapeDtypeStruct(v, jnp.float64) for key, v in shapes.items()}
+    if k is None:
+        return out
+    return out, {key: jax.ShapeDtypeStruct(v + (k,), jnp.float64) for key, v in shapes.items()}
 
 
 def _call(setup, xp, fixed, V=None):
-    sds = lambda a: jax.ShapeDtypeStruct(a.shape, a.dtype)  # noqa: E731
-    shapes = _shapes(setup, sds(xp), sds(fixed), None if V is None else sds(V))
-
     def host(a, b, *v):
-        a, b, v = jnp.asarray(a), jnp.asarray(b), [jnp.asarray(x) for x in v]
-        out = _jacobian_program(setup, a, b, *v) if v else _values_program(setup, a, b)
-        return jax.tree.map(np.asarray, out)
+        a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+        return _jacobian_host(setup, a, b, np.asarray(v[0], np.float64)) if v else _values_host(setup, a, b)
 
+    shapes = _shapes(setup, None if V is None else V.shape[1])
     return jax.pure_callback(host, shapes, xp, fixed, *(() if V is None else (V,)), vmap_method="sequential")
 
 
@@ -293,11 +474,13 @@ def _chain(setup, xp, fixed):
 
 
 def compile_chain_ahead(problem: "VehicleDesignProblem") -> None:
-    """Prepare the hover chain's Jacobian program (the gradient in the physical variables) in a background
-    thread (``program.ahead``): its trace and compile, the longest of the co-design, overlap the base
-    design's evaluation, the sequential LQR weights and the solver's own programs until the first gradient."""
-    k, m = len(problem.setup.physical), len(FIXED)
-    _jacobian_program.ahead(problem.setup, np.zeros(k), np.zeros(m), _basis(k, m, 0))
+    """Prepare the second-derivative program of the hover chain (:func:`_ab_tangents`, the gradient's) in a
+    background thread (``program.ahead``): its trace and compile overlap the base design's evaluation, the
+    sequential LQR weights and the solver's own programs until the first gradient."""
+    s = problem.setup
+    k, m = len(s.physical), len(FIXED)
+    nw = 17 + s.base.value.n_inputs + k + m
+    _ab_program.ahead(s.model, np.zeros(nw), np.zeros((nw, max(k, m))))
 
 
 def _jvp_rule(setup, primals, tangents):
@@ -484,19 +667,17 @@ def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple = tuple(
     for name in weights:
         if name not in WEIGHT_GROUPS:
             raise ValueError(f"unknown LQR weight group {name!r}; known: {list(WEIGHT_GROUPS)}")
+    from ..vehicle import u_to_controls
+
     physical = tuple(n for n in PHYSICAL if n in variables)
     y, u, T = (np.asarray(c, np.float64) for c in cycle)
-    base = {"spring.stiffness": float(p.drive.spring_N_m_rad[0]), "gear.ratio": float(p.drive.gear.ratio[0]),
-            "wing.span": float(p.body.wing_length), "wing.chord": float(p.body.wing_chord), "drive.frequency": 1.0 / float(T)}
     fourbar = p.waveform == "levels"
-    if fourbar:
-        lk = p.drive.transmission.linkage
-        base.update({f"fourbar.L{i}_L1": float(np.ravel(getattr(lk, f"L{i}") / lk.L1)[0]) for i in (2, 3, 4)})
-    elif any(n.startswith("fourbar.") for n in variables):
+    if not fourbar and any(n.startswith("fourbar.") for n in variables):
         raise ValueError("the link ratios are variables of the four-bar drive only")
+    base = _base_values(p, T)
     setup = _Setup(base=_Frozen(p), cycle=_Frozen((y, u, float(T))), physical=physical, steps=int(steps),
                    samples=int(samples), free=tuple(FREE_DEFAULT["levels" if fourbar else "cosine"] if free is None else free),
-                   newton_steps=int(newton_steps), tol=float(tol))
+                   newton_steps=int(newton_steps), tol=float(tol), held=_Frozen(np.asarray(u_to_controls(p, u, T))))
     lo = [variables[n][0] for n in physical] + [-weight_bound] * len(weights)
     hi = [variables[n][1] for n in physical] + [weight_bound] * len(weights)
     x0 = [min(max(base[n], variables[n][0]), variables[n][1]) for n in physical] + [0.0] * len(weights)
@@ -509,3 +690,41 @@ def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple = tuple(
         resistance=f(p.drive.motor.resistance_ohm[0]), torque_constant=f(p.drive.motor.torque_constant_N_m_A[0]),
         x0=tuple(float(v) for v in x0), setup=setup, weight_names=tuple(weights), rho_sharpness=float(rho_sharpness),
         peak_sharpness=float(peak_sharpness))
+
+
+def _base_values(p, T) -> dict:
+    """The physical variables of vehicle ``p`` at period ``T`` (all of :data:`PHYSICAL` that it has)."""
+    base = {"spring.stiffness": float(p.drive.spring_N_m_rad[0]), "gear.ratio": float(p.drive.gear.ratio[0]),
+            "wing.span": float(p.body.wing_length), "wing.chord": float(p.body.wing_chord), "drive.frequency": 1.0 / float(T)}
+    if p.waveform == "levels":
+        lk = p.drive.transmission.linkage
+        base.update({f"fourbar.L{i}_L1": float(np.ravel(getattr(lk, f"L{i}") / lk.L1)[0]) for i in (2, 3, 4)})
+    return base
+
+
+def solve_base_cycle(problem: VehicleDesignProblem, *, max_steps: int | None = None):
+    """The base vehicle's hovering limit cycle, from the problem's warm start (e.g. the settled guess of
+    :func:`flapjax.vehicle.find_vehicle_limit_cycle`), by the chain's own Newton (the same programs as every
+    design's evaluation, so a co-design compiles no limit-cycle solver of its own).
+
+    Arguments:
+        problem: a :class:`VehicleDesignProblem` built on a guess (y0, u0, T0) of the base cycle.
+        max_steps: Newton steps (default 4 x the problem's ``newton_steps``, as the line-search phase of
+            :func:`flapjax.vehicle.hover_solution`).
+
+    Returns:
+        (the problem warm-started from the solved cycle, dict ``y_star``, ``u_star``, ``period_s``, ``frequency_hz``,
+        ``periodicity_residual``, ``iterations``, ``status``: OK, or NOT_CONVERGED / the integrator's).
+    """
+    s = problem.setup
+    T0 = float(s.cycle.value[2])
+    base = _base_values(s.base.value, T0)
+    xp = np.asarray([base[n] for n in s.physical])
+    fixed = np.asarray(problem.fixed())
+    o, ok, steps = _newton_host(s, xp, fixed, 4 * s.newton_steps if max_steps is None else max_steps)
+    res, st = _residual_status(o, ok)
+    y, u, T = (np.asarray(o["out"][k], np.float64) for k in ("y", "u", "T"))
+    solved = dataclasses.replace(problem, setup=dataclasses.replace(s, cycle=_Frozen((y, u, float(T)))))
+    return solved, {"y_star": y, "u_star": u, "period_s": float(T), "frequency_hz": 1.0 / float(T),
+                    "periodicity_residual": res, "iterations": int(steps), "status": st}
+

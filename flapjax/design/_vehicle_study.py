@@ -30,12 +30,14 @@ from ..progress import info, progress
 from ..study import Study
 from ._config import sweep_is_active
 
-__all__ = ["run_vehicle_design", "build_vehicle_design", "QUICK"]
+__all__ = ["run_vehicle_design", "build_vehicle_design", "QUICK", "QUICK_LQR"]
 
 QUICK = dict(blade_elements=4, steps=40, samples=24, starts=1, outer=2, inner=4, random_starts=0,
              derivative_free_evaluations=10, polish=False, check_sensitivities=False)
-"""The ``quick = true`` settings (tests): coarse model, one start, few iterations, no KKT polish and no
-sensitivity check (about a minute on 2 cores once the programs are cached)."""
+"""The ``quick = true`` settings of ``[design]`` (tests): coarse model, one start, few iterations, no KKT polish
+and no sensitivity check."""
+QUICK_LQR = dict(starts=1, steps=20, rounds=2)
+"""The ``quick = true`` settings of ``[lqr]``: the sequential design's weights from one start, 20 Adam steps."""
 
 
 def _settings(d: dict) -> dict:
@@ -68,21 +70,24 @@ def _resonant_spring(p, f_hz):
     return J * (2 * np.pi * f_hz) ** 2
 
 
-def build_vehicle_design(config=None) -> dict:
+def build_vehicle_design(config=None, *, ahead: bool = False) -> dict:
     """The base limit cycle and the :class:`~flapjax.design.VehicleDesignProblem` of a ``vehicle_design`` config.
 
     Arguments:
         config: a Config, a TOML path or ``None`` (the shipped ``configs/vehicle_design.toml``).
+        ahead: prepare the chain's gradient program in the background first (a co-design's; not for a
+            sweep-only config).
 
     Returns:
         dict ``config``, ``settings`` (the [design] table with the quick settings applied), ``params`` (the
-        design model's VehicleParams), ``cycle`` (its :class:`~flapjax.vehicle.VehicleLimitCycle`),
-        ``limits``, ``frequency_hz`` and ``problem`` (None when the base cycle did not converge).
+        design model's VehicleParams), ``cycle`` (its base cycle: :func:`~flapjax.design.solve_base_cycle`'s
+        dict, from the guess of :func:`flapjax.vehicle.limit_cycle_guess`), ``limits``, ``frequency_hz`` and
+        ``problem`` (None when the base cycle did not converge).
     """
     from ..config import default_config_path, resolve
-    from ..vehicle import find_vehicle_limit_cycle, initial_waveform, vehicle_params_from_config
+    from ..vehicle import initial_waveform, limit_cycle_guess, vehicle_params_from_config
     from ._vehicle_config import VARIABLE_NAMES
-    from ._vehicle_design import WEIGHT_GROUPS, vehicle_design_problem
+    from ._vehicle_design import WEIGHT_GROUPS, compile_chain_ahead, solve_base_cycle, vehicle_design_problem
 
     cfg = resolve("vehicle_design", default_config_path("vehicle_design") if config is None else config)
     c = cfg.values
@@ -99,20 +104,19 @@ def build_vehicle_design(config=None) -> dict:
     if fourbar:
         limits["transmission_min"] = cons["transmission_angle_min"]
     u0, T0, free = initial_waveform(p, c)
-    lc = find_vehicle_limit_cycle(p, u0, T0, free=free, steps=steps, settle=int(wf["settle"]), voltage_max=np.inf,
-                                  samples=int(s["samples"]))
-    f0 = float(lc.frequency_hz) if fourbar else float(c["drive"]["frequency"])
-    out = dict(config=cfg, settings=s, params=p, cycle=lc, limits=limits, frequency_hz=f0, problem=None)
-    if lc.status != 0:
-        return out
+    y0, u0, T0 = limit_cycle_guess(p, u0, T0, steps=steps, settle=int(wf["settle"]))
     variables = {VARIABLE_NAMES[k]: tuple(v) for k, v in c["design"]["variables"].items() if v}
     weights = tuple(WEIGHT_GROUPS) if s["weights"] else ()
-    out["problem"] = vehicle_design_problem(p, (lc.y_star, lc.u_star, lc.period_s), variables=variables, weights=weights,
-                                            weight_bound=float(s["log_weight_bound"]), limits=limits, steps=steps,
-                                            samples=int(s["samples"]),
-                                            newton_steps=int(c["limit_cycle"]["max_iterations"]),
-                                            tol=float(c["limit_cycle"]["tolerance"]), free=free)
-    return out
+    guess = vehicle_design_problem(p, (y0, u0, T0), variables=variables, weights=weights,
+                                   weight_bound=float(s["log_weight_bound"]), limits=limits, steps=steps,
+                                   samples=int(s["samples"]), newton_steps=int(c["limit_cycle"]["max_iterations"]),
+                                   tol=float(c["limit_cycle"]["tolerance"]), free=free)
+    if ahead and not (sweep_is_active(c["sweep"]) and not c["sweep"]["co_design"]):  # the co-design's gradients
+        compile_chain_ahead(guess)
+    problem, lc = solve_base_cycle(guess)
+    f0 = float(lc["frequency_hz"]) if fourbar else float(c["drive"]["frequency"])
+    return dict(config=cfg, settings=s, params=p, cycle=lc, limits=limits, frequency_hz=f0,
+                problem=problem if lc["status"] == 0 else None)
 
 
 def _run_sweep(cfg, problem, seq_groups, limits, out, marks=()) -> dict:
@@ -271,11 +275,11 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
         ``sensitivities``, ``evaluations``, ``wall_s``, ``status``, ``baseline_sequential``,
         ``baseline_derivative_free``, ``hover``, ``sensitivity_check``, ``random_starts``.
     """
-    from ._vehicle_design import WEIGHT_GROUPS, _outputs_at, compile_chain_ahead, sequential_weights, weight_groups
+    from ._vehicle_design import WEIGHT_GROUPS, _outputs_at, sequential_weights, weight_groups
 
     t_all = time.perf_counter()
     bar = progress(total=6, desc="vehicle co-design", unit="stage")
-    built = build_vehicle_design(config)
+    built = build_vehicle_design(config, ahead=True)
     cfg, s, p, lc, limits, f0 = (built[k] for k in ("config", "settings", "params", "cycle", "limits", "frequency_hz"))
     c = cfg.values
     steps = int(s["steps"])
@@ -285,13 +289,11 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
         bar.close()
         return Study(kind="design", title=f"flapjax design (vehicle): {cfg.file}", config=cfg, status="base_cycle_failed",
                      summary={"problem": {"kind": "vehicle"}, "status": "base_cycle_failed",
-                              "base_cycle_residual": lc.periodicity_residual},
-                     headline=f"vehicle co-design: the base vehicle's limit cycle did not converge ({lc.status})")
+                              "base_cycle_residual": lc["periodicity_residual"]},
+                     headline=f"vehicle co-design: the base vehicle's limit cycle did not converge ({lc['status']})")
     info(f"flapjax design (vehicle): min hover power over {', '.join(problem.variables)} "
          f"({s['starts']} starts, {steps} steps, {s['blade_elements']} blade elements)")
     sweep_only = sweep_is_active(c["sweep"]) and not c["sweep"]["co_design"]
-    if not sweep_only:  # the co-design's gradients
-        compile_chain_ahead(problem)
 
     # ---- sequential baseline: the resonance rule for K_s on the given gear and wing, then the LQR weights
     x_seq = np.asarray(problem.initial()).copy()
@@ -300,7 +302,7 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
         j = problem.setup.physical.index("spring.stiffness")
         x_seq[j] = np.clip(_resonant_spring(p, f0), float(problem.lower[j]), float(problem.upper[j]))
     t0 = time.perf_counter()
-    lq = c["lqr"]
+    lq = dict(c["lqr"], **(QUICK_LQR if c["design"]["quick"] else {}))
     seq_lqr = sequential_weights(problem, x_seq, starts=lq["starts"], steps=lq["steps"], rounds=lq["rounds"],
                                  lr=lq["learning_rate"], bound=s["log_weight_bound"], seed=lq["seed"])
     # start 0 of the co-design is the sequential design itself: its LQR weights as group means (log), clipped

@@ -35,8 +35,8 @@ from ._model import (
 from ._waveform import input_names, split_cosine, voltage, voltage_cosine, voltage_levels
 from ._wingbeat import DEFAULT_STEPS, INTEGRALS, cycle, trajectory, vehicle_map, wingbeat
 from ._hover import (CONTROL_NAMES, FREE_DEFAULT, LEVEL_CONTROL_NAMES, NEUTRAL_STATES, VehicleLimitCycle,
-                     controls_to_u, crank_shift, find_vehicle_limit_cycle, neutral_directions, peak_voltage,
-                     state_scale, u_to_controls, vehicle_floquet, vehicle_jacobians, hover_solution,
+                     controls_to_u, crank_shift, find_vehicle_limit_cycle, limit_cycle_guess, neutral_directions,
+                     peak_voltage, state_scale, u_to_controls, vehicle_floquet, vehicle_jacobians, hover_solution,
                      hover_power)
 from ._control import (RECOVERY_PERTURBATIONS, clip_inputs, input_scale, stabilizability, vehicle_closed_loop,
                        vehicle_lqr, vehicle_recovery_metrics)
@@ -56,7 +56,7 @@ __all__ = [
     # hover
     "CONTROL_NAMES", "LEVEL_CONTROL_NAMES", "NEUTRAL_STATES", "FREE_DEFAULT", "controls_to_u", "u_to_controls",
     "state_scale", "neutral_directions", "crank_shift", "peak_voltage", "VehicleLimitCycle",
-    "find_vehicle_limit_cycle", "vehicle_jacobians", "vehicle_floquet", "hover_solution", "hover_power",
+    "find_vehicle_limit_cycle", "limit_cycle_guess", "vehicle_jacobians", "vehicle_floquet", "hover_solution", "hover_power",
     # control
     "RECOVERY_PERTURBATIONS", "input_scale", "clip_inputs", "stabilizability", "vehicle_lqr", "vehicle_closed_loop",
     "vehicle_recovery_metrics",

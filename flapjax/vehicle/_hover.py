@@ -55,7 +55,7 @@ from ._model import VehicleParams
 from ._wingbeat import wingbeat
 
 __all__ = ["CONTROL_NAMES", "LEVEL_CONTROL_NAMES", "NEUTRAL_STATES", "FREE_DEFAULT", "controls_to_u",
-           "u_to_controls", "state_scale", "neutral_directions", "VehicleLimitCycle", "find_vehicle_limit_cycle",
+           "u_to_controls", "state_scale", "neutral_directions", "VehicleLimitCycle", "limit_cycle_guess", "find_vehicle_limit_cycle",
            "vehicle_jacobians", "vehicle_floquet", "crank_shift", "peak_voltage", "hover_solution", "hover_power"]
 
 CONTROL_NAMES = ("T", "A", "bias", "sigma", "dA", "dbias", "dsigma")
@@ -317,6 +317,23 @@ def _crank_guess(p, k, steps, settle, iters: int = 8):
     return y, k
 
 
+def limit_cycle_guess(p: VehicleParams, u0, T0, *, steps: int = 200, settle: int = 30):
+    """The initial guess of :func:`find_vehicle_limit_cycle` (module docstring): the drive's periodic state with
+    the body clamped after ``settle`` periods from rest; for the four-bar, the mean level and period by
+    :func:`_crank_guess` too.
+
+    Returns:
+        (y0 [16], u0 [p.n_inputs], T0 [s]).
+    """
+    f64 = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
+    u0, T0 = f64(u0), f64(T0)
+    if float(crank_shift(p)[6]) != 0.0:
+        y0, k0 = _crank_guess(p, u_to_controls(p, u0, T0), int(steps), int(settle))
+        u0, T0 = controls_to_u(p, k0)
+        return y0, u0, T0
+    return _settle(p, jnp.zeros(16), u0, T0, int(settle), int(steps)), u0, T0
+
+
 def find_vehicle_limit_cycle(p: VehicleParams, u0, T0, *, free=None, steps: int = 200, settle: int = 30,
                              rtol: float = 1e-11, atol: float = 1e-11, max_steps: int = 40,
                              voltage_max: float = np.inf, samples: int = 400) -> VehicleLimitCycle:
@@ -340,14 +357,8 @@ def find_vehicle_limit_cycle(p: VehicleParams, u0, T0, *, free=None, steps: int 
     if p.n_states != 16:
         raise ValueError("the hovering limit cycle is implemented without inductance (16 states)")
     free = _free_set(p, free)
-    f64 = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
-    u0, T0 = f64(u0), f64(T0)
+    y0, u0, T0 = limit_cycle_guess(p, u0, T0, steps=steps, settle=settle)
     k0 = u_to_controls(p, u0, T0)
-    if float(crank_shift(p)[6]) != 0.0:
-        y0, k0 = _crank_guess(p, k0, int(steps), int(settle))
-        u0, T0 = controls_to_u(p, k0)
-    else:
-        y0 = _settle(p, jnp.zeros(16), u0, T0, int(settle), int(steps))
     prob = _Shooting(p, int(steps), free)
     z, ok, nit, res, st = _solve(prob, prob.pack(y0, k0), k0, float(rtol), float(atol), int(max_steps))
     y, k = prob.unpack(z, k0)
@@ -412,8 +423,9 @@ def hover_solution(p: VehicleParams, y_star, u_star, T, *, free=None, steps: int
         p: parameters (``y_star``, ``u_star``, ``T`` from a solved cycle; the rest as
             :func:`find_vehicle_limit_cycle`).
         line_search: start with the globalised line-search phase (module docstring, "Solver"; what the
-            four-bar needs). ``False``: plain Newton only (the co-design's chain program compiled in
-            14 s against 22 s); the direct drive from a nearby cycle takes full steps, so both give the same root.
+            four-bar needs). ``False``: plain Newton only (a smaller program: compiled in 14 s against 22 s
+            inside the former co-design chain); the direct drive from a nearby cycle takes full steps, so
+            both give the same root.
 
     Returns:
         (y(0) [16], u [p.n_inputs], T, status int32: OK, or NOT_CONVERGED / the integrator's).
