@@ -93,8 +93,10 @@ def test_weight_problem_anneals_and_reports_the_exact_radius(problem):
         stage = problem.anneal(jnp.asarray(t))
         assert float(stage.sharpness) == pytest.approx(s, rel=1e-12)
         ev = stage.evaluate(th)
-        assert float(ev.report) == pytest.approx(exact, abs=1e-10)
-        assert exact <= float(ev.objective) <= exact + np.log(4) / s + 1e-12
+        rep = float(ev.report)
+        assert rep == pytest.approx(exact, abs=1e-10)  # JAX's eig against numpy's
+        # the smooth max bounds its own max from above (numpy's differs in the last digits: 5.5e-15 with numpy 2.4.6)
+        assert rep <= float(ev.objective) <= rep + np.log(4) / s + 1e-12
     assert np.all(np.asarray(problem.initial()) == 0.0)
     wide = L.weight_problem(A, B, bound=None)
     assert float(wide.upper[0]) == L.UNBOUNDED_BOX and float(wide.lower[0]) == -L.UNBOUNDED_BOX
