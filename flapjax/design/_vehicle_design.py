@@ -433,8 +433,8 @@ def _jacobian_host(setup: _Setup, xp, fixed, V):
         S = -np.linalg.solve(d["r"][:, :16], d["r"][:, 16:])  # dz/d(xp, fixed)
     except np.linalg.LinAlgError:
         S = np.full((16, V.shape[0]), np.nan)
-    S = S @ V
     V = np.asarray(V)
+    S = S @ V
     JV = {k: d[k][..., :16] @ S + d[k][..., 16:] @ V for k in ("power", "force_error", "y", "u", "T", "phi", "current")}
     dA, dB = _ab_program(setup.model, jnp.asarray(o["w"]), jnp.asarray(o["dw"][:, :16] @ S + o["dw"][:, 16:] @ V))
     k = V.shape[1]
@@ -646,7 +646,9 @@ def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple = tuple(
     Arguments:
         p: the base :class:`flapjax.vehicle.VehicleParams` (direct drive at a given frequency, or the four-bar with
             its frequency solved for).
-        cycle: (y* [16], u* [6], T* [s]) of its hovering limit cycle (:func:`flapjax.vehicle.find_vehicle_limit_cycle`).
+        cycle: (y* [16], u* [6], T* [s]) of its hovering limit cycle (:func:`flapjax.vehicle.find_vehicle_limit_cycle`),
+            or a guess of it (:func:`flapjax.vehicle.limit_cycle_guess`) for :func:`solve_base_cycle`; the held
+            control coordinates of (u*, T*) are the problem's.
         variables: {name in :data:`PHYSICAL`: (lower, upper)} (SI; frequency in Hz).
         weights: the LQR weight groups that are variables (keys of :data:`WEIGHT_GROUPS`), each in [-bound, bound].
         limits: {"spectral_radius", "stroke" [rad], "voltage" [V], "current" [A]}, and for the four-bar
