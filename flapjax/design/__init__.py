@@ -39,8 +39,8 @@ from ._results import check_named_sensitivities, named_sensitivities, physical_c
 from ._sweep import evaluate_designs, expand, feasible_mask, pareto_mask
 from ._study import run
 from ._vehicle_design import (FIXED, PHYSICAL, VEHICLE_CONSTRAINTS, WEIGHT_GROUPS, VehicleDesignProblem,
-                              expand_weights, sequential_weights, solve_base_cycle, vehicle_design_problem,
-                              weight_groups)
+                              expand_weights, sequential_weights, vehicle_design_problem, weight_groups)
+from ._vehicle_chain import solve_base_cycle
 from ._vehicle_config import VEHICLE_DESIGN_SCHEMA, VEHICLE_SWEEP_SCHEMA, load_vehicle_design_config
 from ._vehicle_sweep import SWEEP_OUTPUTS, continuation_order, newton_chord, sweep_vehicle_designs, weight_candidates
 from ._vehicle_study import build_vehicle_design, run_vehicle_design

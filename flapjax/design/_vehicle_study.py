@@ -87,7 +87,8 @@ def build_vehicle_design(config=None, *, ahead: bool = False) -> dict:
     from ..config import default_config_path, resolve
     from ..vehicle import initial_waveform, limit_cycle_guess, vehicle_params_from_config
     from ._vehicle_config import VARIABLE_NAMES
-    from ._vehicle_design import WEIGHT_GROUPS, compile_chain_ahead, solve_base_cycle, vehicle_design_problem
+    from ._vehicle_chain import compile_chain_ahead, solve_base_cycle
+    from ._vehicle_design import WEIGHT_GROUPS, vehicle_design_problem
 
     cfg = resolve("vehicle_design", default_config_path("vehicle_design") if config is None else config)
     c = cfg.values

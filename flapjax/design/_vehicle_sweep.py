@@ -124,7 +124,7 @@ def newton_chord(fun, z0, newton_steps: int, chord_steps: int):
 def _design(setup, newton_steps, chord_steps, fixed, element):
     from ..vehicle import controls_to_u, peak_voltage, u_to_controls
     from ..vehicle._hover import _Shooting
-    from ._vehicle_design import _at_cycle
+    from ._vehicle_chain import _at_cycle
 
     xp, y0, u0 = element
     p, T = setup.vehicle(xp, fixed)
