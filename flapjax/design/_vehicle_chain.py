@@ -316,7 +316,11 @@ def _newton_host(setup: _Setup, xp, fixed, max_steps=None):
 def _values_host(setup: _Setup, xp, fixed) -> dict:
     """The chain's outputs at a design (the keys of :func:`_shapes`; status NOT_CONVERGED where the Newton did not converge
     or the periodicity residual exceeds 1e-9, else the integrator's)."""
-    o, ok, _ = _newton_host(setup, xp, fixed)
+    return _outputs(*_newton_host(setup, xp, fixed)[:2])
+
+
+def _outputs(o, ok) -> dict:
+    """The chain's outputs from the Newton's last iterate ``o`` (its :func:`_root_step` dict) and whether it converged."""
     out = {k: o["out"][k] for k in ("power", "force_error", "y", "u", "T", "phi", "current")}
     residual, st = _residual_status(o, ok)
     return dict(out, residual=np.float64(residual), A=o["A"], B=o["B"], status=np.float64(st))
@@ -334,8 +338,8 @@ def _residual_status(o, ok):
 def _jacobian_host(setup: _Setup, xp, fixed, V):
     """The outputs and their total derivatives along the columns of V [n + 4, k] in (xp, fixed): the implicit
     function theorem at the root for all but A, B, whose derivatives :func:`_ab_tangents` gives."""
-    o, _, _ = _newton_host(setup, xp, fixed)
-    out = _values_host(setup, xp, fixed)
+    o, ok, _ = _newton_host(setup, xp, fixed)
+    out = _outputs(o, ok)
     d = o["d"]
     try:
         S = -np.linalg.solve(d["r"][:, :16], d["r"][:, 16:])  # dz/d(xp, fixed)

@@ -70,6 +70,11 @@ def _resonant_spring(p, f_hz):
     return J * (2 * np.pi * f_hz) ** 2
 
 
+def _sweep_only(values: dict) -> bool:
+    """Whether a ``vehicle_design`` config runs its ``[sweep]`` alone (``co_design = false``: no co-design)."""
+    return sweep_is_active(values["sweep"]) and not values["sweep"]["co_design"]
+
+
 def build_vehicle_design(config=None, *, ahead: bool = False) -> dict:
     """The base limit cycle and the :class:`~flapjax.design.VehicleDesignProblem` of a ``vehicle_design`` config.
 
@@ -112,7 +117,7 @@ def build_vehicle_design(config=None, *, ahead: bool = False) -> dict:
                                    weight_bound=float(s["log_weight_bound"]), limits=limits, steps=steps,
                                    samples=int(s["samples"]), newton_steps=int(c["limit_cycle"]["max_iterations"]),
                                    tol=float(c["limit_cycle"]["tolerance"]), free=free)
-    if ahead and not (sweep_is_active(c["sweep"]) and not c["sweep"]["co_design"]):  # the co-design's gradients
+    if ahead and not _sweep_only(c):  # the co-design's gradients
         compile_chain_ahead(guess)
     problem, lc = solve_base_cycle(guess)
     f0 = float(lc["frequency_hz"]) if fourbar else float(c["drive"]["frequency"])
@@ -294,7 +299,7 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
                      headline=f"vehicle co-design: the base vehicle's limit cycle did not converge ({lc['status']})")
     info(f"flapjax design (vehicle): min hover power over {', '.join(problem.variables)} "
          f"({s['starts']} starts, {steps} steps, {s['blade_elements']} blade elements)")
-    sweep_only = sweep_is_active(c["sweep"]) and not c["sweep"]["co_design"]
+    sweep_only = _sweep_only(c)
 
     # ---- sequential baseline: the resonance rule for K_s on the given gear and wing, then the LQR weights
     x_seq = np.asarray(problem.initial()).copy()
