@@ -99,31 +99,24 @@ class HoverParams(eqx.Module):
         return self.total_mass * self.gravity
 
 
-def _rx(a):
-    c, s = jnp.cos(a), jnp.sin(a)
-    o, z = jnp.ones_like(a), jnp.zeros_like(a)
-    return jnp.array([[o, z, z], [z, c, -s], [z, s, c]])
-
-
-def _ry(a):
-    c, s = jnp.cos(a), jnp.sin(a)
-    o, z = jnp.ones_like(a), jnp.zeros_like(a)
-    return jnp.array([[c, z, s], [z, o, z], [-s, z, c]])
-
-
 def _rz(a):
     c, s = jnp.cos(a), jnp.sin(a)
     o, z = jnp.ones_like(a), jnp.zeros_like(a)
-    return jnp.array([[c, -s, z], [s, c, z], [z, z, o]])
+    return jnp.stack([c, -s, z, s, c, z, z, z, o]).reshape(3, 3)
 
 
 def rotation_zyx(angles: Float[Array, "3"]) -> Float[Array, "3 3"]:
-    """Body-to-global rotation R = Rz(yaw) Ry(pitch) Rx(roll); angles = [roll, pitch, yaw]."""
-    return _rz(angles[2]) @ _ry(angles[1]) @ _rx(angles[0])
+    """Body-to-global rotation R = Rz(yaw) Ry(pitch) Rx(roll); angles = [roll, pitch, yaw] (the product written
+    out: a fraction of the equations of three matrices and two products, in every derivative of the model)."""
+    c, s = jnp.cos(angles), jnp.sin(angles)
+    cr, cp, cy, sr, sp, sy = c[0], c[1], c[2], s[0], s[1], s[2]
+    return jnp.stack([cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,
+                      sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,
+                      -sp, cp * sr, cp * cr]).reshape(3, 3)
 
 
 def _vee(m):
-    return jnp.array([m[2, 1], m[0, 2], m[1, 0]])
+    return jnp.stack([m[2, 1], m[0, 2], m[1, 0]])
 
 
 _SPAN_SIGN = jnp.array([1.0, -1.0])  # left wing spans +y_w, right -y_w
@@ -137,14 +130,19 @@ def body_poses(p: HoverParams, q: Float[Array, "8"]):
     """
     R = rotation_zyx(q[3:6])
     o = q[0:3]
-    S = p.wing_length
-    cents, rots = [o], [R]
-    for i, (phi, sgn) in enumerate(((-q[6], 1.0), (q[7], -1.0))):
+
+    def wing(phi, sgn):  # vmapped over the two wings (one copy of the equations, not two)
         Rw = R @ _rz(phi)
-        hinge = jnp.stack([jnp.zeros(()), sgn * p.hinge_offset * jnp.ones(()), p.hinge_height * jnp.ones(())])
-        cents.append(o + R @ hinge + Rw @ jnp.stack([jnp.zeros(()), sgn * S / 2 * jnp.ones(()), jnp.zeros(())]))
-        rots.append(Rw)
-    return jnp.stack(cents), jnp.stack(rots)
+        hinge = jnp.stack([jnp.zeros_like(sgn), sgn * p.hinge_offset, p.hinge_height * jnp.ones_like(sgn)])
+        return o + R @ hinge + Rw @ jnp.stack([jnp.zeros_like(sgn), sgn * p.wing_length / 2, jnp.zeros_like(sgn)]), Rw
+
+    cw, Rw = jax.vmap(wing)(_wing_angles(q), _SPAN_SIGN)
+    return jnp.concatenate([o[None], cw]), jnp.concatenate([R[None], Rw])
+
+
+def _wing_angles(q):
+    """The rotation angles of the wing frames about the body z axis: (-phi_L, phi_R)."""
+    return jnp.stack([-q[6], q[7]])
 
 
 def kinetic_energy(p: HoverParams, q, qd):
@@ -214,8 +212,8 @@ def mass_and_bias(p: HoverParams, q, qd, gravity_on=True):
     (v, w), (av, aw) = jax.jvp(lambda q_: vel(q_, qd), (q,), (qd,))
     D = jnp.einsum("k,kim,kin->mn", masses, Jv, Jv) + jnp.einsum("ki,kim,kin->mn", inertia, Jw, Jw)
     h = jnp.einsum("k,kim,ki->m", masses, Jv, av) + jnp.einsum("kim,ki->m", Jw, inertia * aw + jnp.cross(w, inertia * w))
-    if gravity_on:
-        h = h + jax.grad(potential_energy, argnums=1)(p, q)
+    if gravity_on:  # dV/dq = g sum_k m_k dz_k/dq, and dc_k/dq = J_v,k (no second pass through the kinematics)
+        h = h + p.gravity * jnp.einsum("k,km->m", masses, Jv[:, 2, :])
     return D, h
 
 
@@ -256,18 +254,17 @@ def segment_geometry(p: HoverParams, q, beta):
     N = p.n_segments
     R = rotation_zyx(q[3:6])
     r = (jnp.arange(N, dtype=jnp.float64) + 0.5) / N * p.wing_length
-    pts, spans, chords, normals = [], [], [], []
-    for i, (phi, sgn) in enumerate(((-q[6], 1.0), (q[7], -1.0))):
+
+    def wing(phi, sgn, b):  # vmapped over the two wings
         Rw = R @ _rz(phi)
-        hinge = jnp.stack([jnp.zeros(()), sgn * p.hinge_offset * jnp.ones(()), p.hinge_height * jnp.ones(())])
-        e_s = jnp.array([0.0, sgn, 0.0])
-        e_c, e_n = _chord_normal(beta[i])
+        zero = jnp.zeros_like(sgn)
+        hinge = jnp.stack([zero, sgn * p.hinge_offset, p.hinge_height * jnp.ones_like(sgn)])
+        e_s = jnp.stack([zero, sgn, zero])
+        e_c, e_n = _chord_normal(b)
         local = r[:, None] * e_s[None, :] + 0.25 * p.wing_chord * e_c[None, :]
-        pts.append(q[0:3] + R @ hinge + local @ Rw.T)
-        spans.append(Rw @ e_s)
-        chords.append(Rw @ e_c)
-        normals.append(Rw @ e_n)
-    return jnp.stack(pts), jnp.stack(spans), jnp.stack(chords), jnp.stack(normals)
+        return q[0:3] + R @ hinge + local @ Rw.T, Rw @ e_s, Rw @ e_c, Rw @ e_n
+
+    return jax.vmap(wing)(_wing_angles(q), _SPAN_SIGN, jnp.broadcast_to(beta, (2,)))
 
 
 def lift_drag_coefficients(alpha):
@@ -316,14 +313,24 @@ def blade_element(p: HoverParams, q, qd, beta, beta_dot):
     Returns:
         points [2, N, 3], forces [2, N, 3] (global frame, N per element).
     """
-    (pts, e_s, _, e_n), (vel, *_) = jax.jvp(
-        lambda q_, b_: segment_geometry(p, q_, b_), (q, beta), (qd, beta_dot)
-    )
+    pts, _, f = _blade_loads(p, q, qd, beta, beta_dot)
+    return pts, f
+
+
+def _blade_loads(p: HoverParams, q, qd, beta, beta_dot):
+    """:func:`blade_element`'s points and forces, with the points' partial velocities d pts / dq [2, N, 3, 8]
+    (one forward Jacobian gives the element velocities and, transposed, the generalised forces)."""
+    def points(q_, b_):
+        pts, e_s, _, e_n = segment_geometry(p, q_, b_)
+        return pts, (pts, e_s, e_n)
+
+    (Jq, Jb), (pts, e_s, e_n) = jax.jacfwd(points, argnums=(0, 1), has_aux=True)(q, beta)
+    vel = Jq @ qd + Jb @ beta_dot
     area = p.wing_chord * p.wing_length / p.n_segments
     Up = vel - jnp.sum(vel * e_s[:, None, :], -1, keepdims=True) * e_s[:, None, :]
     un = jnp.sum(vel * e_n[:, None, :], -1, keepdims=True)
     f = -0.5 * p.air_density * area * 2 * CL_MAX * _safe_norm(Up)[..., None] * un * e_n[:, None, :]
-    return pts, f
+    return pts, Jq, f
 
 
 def generalized_aero(p: HoverParams, q, qd, beta, beta_dot):
@@ -334,9 +341,8 @@ def generalized_aero(p: HoverParams, q, qd, beta, beta_dot):
         of mass in the global frame, ``force_body`` and ``moment_body`` in the body frame,
         ``aero_power`` = Q . qd = sum F_i . v_i [W] (negative: the air takes energy).
     """
-    pts, f = blade_element(p, q, qd, beta, beta_dot)
-    _, vjp = jax.vjp(lambda q_: segment_geometry(p, q_, beta)[0], q)
-    (Q,) = vjp(f)
+    pts, Jq, f = _blade_loads(p, q, qd, beta, beta_dot)
+    Q = jnp.einsum("wnim,wni->m", Jq, f)  # sum J_i^T F_i
     force = jnp.sum(f, axis=(0, 1))
     moment = jnp.sum(jnp.cross(pts - q[0:3], f), axis=(0, 1))
     R = rotation_zyx(q[3:6])

@@ -228,3 +228,40 @@ def test_potential_energy_gradient_is_weight():
     q = jnp.array([0.1, 0.2, 0.3, 0.4, -0.5, 0.6, 0.3, -0.2])
     g = jax.grad(lambda a: potential_energy(P, a))(q)
     np.testing.assert_allclose(g[:3], [0.0, 0.0, P.weight], rtol=1e-14, atol=1e-18)
+
+
+def test_poses_and_element_geometry_match_an_independent_formula():
+    """body_poses and segment_geometry (the two wings vmapped, the rotation written out) against scipy's
+    ZYX Euler rotation and the wing frames R Rz(-phi_L), R Rz(phi_R) in numpy; the generalised aerodynamic
+    force sum J_i^T F_i (one forward Jacobian) against a reverse-mode product through the points."""
+    from scipy.spatial.transform import Rotation
+
+    from flapjax.hover import body_poses
+
+    def rz(a):
+        return np.array([[np.cos(a), -np.sin(a), 0.0], [np.sin(a), np.cos(a), 0.0], [0.0, 0.0, 1.0]])
+
+    q, qd = _random_states(jax.random.PRNGKey(7), 3)
+    beta = jnp.array([0.7, 2.1])
+    N = P.n_segments
+    r = (np.arange(N) + 0.5) / N * P.wing_length
+    for i in range(3):
+        qi = np.asarray(q[i])
+        R = Rotation.from_euler("ZYX", qi[[5, 4, 3]]).as_matrix()
+        c, Rs = body_poses(P, q[i])
+        np.testing.assert_allclose(Rs[0], R, rtol=0, atol=1e-15)
+        pts, e_s, e_c, e_n = segment_geometry(P, q[i], beta)
+        for w, (phi, sgn) in enumerate(((-qi[6], 1.0), (qi[7], -1.0))):
+            Rw = R @ rz(phi)
+            hinge = R @ np.array([0.0, sgn * P.hinge_offset, P.hinge_height])
+            np.testing.assert_allclose(Rs[1 + w], Rw, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(c[1 + w], qi[:3] + hinge + Rw @ [0.0, sgn * P.wing_length / 2, 0.0], rtol=0, atol=1e-15)
+            chord = np.array([-np.cos(beta[w]), 0.0, -np.sin(beta[w])])
+            local = r[:, None] * np.array([0.0, sgn, 0.0]) + 0.25 * P.wing_chord * chord
+            np.testing.assert_allclose(pts[w], qi[:3] + hinge + local @ Rw.T, rtol=0, atol=1e-15)
+            np.testing.assert_allclose(e_s[w], Rw @ [0.0, sgn, 0.0], rtol=0, atol=1e-15)
+            np.testing.assert_allclose(e_c[w], Rw @ chord, rtol=0, atol=1e-15)
+        _, f = blade_element(P, q[i], qd[i], beta, jnp.zeros(2))
+        _, vjp = jax.vjp(lambda a: segment_geometry(P, a, beta)[0], q[i])
+        np.testing.assert_allclose(generalized_aero(P, q[i], qd[i], beta, jnp.zeros(2))["Q"], vjp(f)[0],
+                                   rtol=1e-12, atol=1e-15)
