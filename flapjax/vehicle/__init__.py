@@ -23,6 +23,7 @@ from ._model import (
     VehicleParams,
     scale_design,
     aero_loads,
+    armature_current,
     bias_forces,
     energy,
     evaluate,
@@ -31,6 +32,7 @@ from ._model import (
     mass_matrix,
     passive_pitch,
     potential_energy,
+    stroke_and_current,
 )
 from ._waveform import input_names, split_cosine, voltage, voltage_cosine, voltage_levels
 from ._wingbeat import DEFAULT_STEPS, INTEGRALS, cycle, trajectory, vehicle_map, wingbeat
@@ -48,7 +50,7 @@ __all__ = [
     "Direct", "FourBar", "Drive", "stroke_map", "motor_torque", "drive_potential", "reflected_inertia",
     # model
     "VehicleParams", "N_STATES", "scale_design", "hover_coordinates", "passive_pitch", "kinetic_energy", "potential_energy",
-    "energy", "mass_matrix", "bias_forces", "aero_loads", "evaluate",
+    "energy", "mass_matrix", "bias_forces", "aero_loads", "armature_current", "stroke_and_current", "evaluate",
     # waveforms
     "split_cosine", "voltage_cosine", "voltage_levels", "voltage", "input_names",
     # one wingbeat

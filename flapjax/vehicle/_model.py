@@ -54,7 +54,7 @@ from ..actuator._aero import lift_gain
 from ._drive import Drive, drive_potential, motor_torque, reflected_inertia, stroke_map
 
 __all__ = ["VehicleParams", "N_STATES", "hover_coordinates", "passive_pitch", "kinetic_energy", "potential_energy",
-           "energy", "mass_matrix", "bias_forces", "aero_loads", "evaluate"]
+           "energy", "mass_matrix", "bias_forces", "aero_loads", "armature_current", "stroke_and_current", "evaluate"]
 
 _FLOAT64 = functools.partial(jnp.asarray, dtype=jnp.float64)
 
@@ -219,6 +219,24 @@ def aero_loads(p: VehicleParams, qh, qhd, beta, beta_dot):
     return _lumped_aero(p, qh, qhd)
 
 
+def armature_current(p: VehicleParams, y, V) -> Float[Array, "2"]:
+    """Motor currents i [A]: the state's with inductance, else (V - K_a N_g s_dot) / R_a (Zhang & Deng)."""
+    if p.inductance:
+        return y[16:18]
+    m = p.drive.motor
+    return (V - m.torque_constant_N_m_A * p.drive.gear.ratio * y[14:16]) / m.resistance_ohm
+
+
+def stroke_and_current(p: VehicleParams, y, V):
+    """The ``phi`` [rad] and ``current`` [A] of :func:`evaluate` alone (no dynamics: what a sampled trajectory
+    needs for the stroke and current limits).
+
+    Returns:
+        (phi [2], i [2]).
+    """
+    return hover_coordinates(p, y[:8], y[8:16])[0][6:], armature_current(p, y, V)
+
+
 def evaluate(p: VehicleParams, y, V, pitch=None):
     """Equations of motion and every instantaneous quantity at state y under voltages V.
 
@@ -247,7 +265,7 @@ def evaluate(p: VehicleParams, y, V, pitch=None):
     ad = aero_loads(p, qh, qhd, beta, beta_dot)
     m, g = d.motor, d.gear
     emf = m.torque_constant_N_m_A * g.ratio * qd[6:]
-    i = y[16:18] if p.inductance else (V - emf) / m.resistance_ohm
+    i = armature_current(p, y, V)
     mt = jax.vmap(motor_torque)(d, i, qd[6:])
     Q = J * ad["Q"] + jnp.concatenate([jnp.zeros(6), mt["load"]])
     if p.clamped:

@@ -367,3 +367,19 @@ def test_scale_design_multiplies_spring_gear_and_span_only():
     same = eqx.tree_at(lambda t: (t.drive.spring_N_m_rad, t.drive.gear.ratio, t.body.wing_length), q,
                        (FREE.drive.spring_N_m_rad, FREE.drive.gear.ratio, FREE.body.wing_length))
     assert all(bool(jnp.all(a == b)) for a, b in zip(jax.tree.leaves(same), jax.tree.leaves(FREE)))
+
+
+def test_stroke_and_current_are_evaluates():
+    """stroke_and_current (what the co-design samples) equals evaluate's phi and current, direct drive and
+    four-bar, with and without inductance."""
+    rng = np.random.default_rng(3)
+    for drive in (vh.Drive(), vh.Drive(transmission=vh.FourBar(LINKAGE))):
+        for inductance in (False, True):
+            p = vh.VehicleParams(drive=drive, inductance=inductance)
+            y = jnp.asarray(rng.normal(size=p.n_states) * 0.3)
+            V = jnp.asarray([1.7, -0.4])
+            e = vh.evaluate(p, y, V)
+            phi, i = vh.stroke_and_current(p, y, V)
+            np.testing.assert_array_equal(phi, e["phi"])
+            np.testing.assert_array_equal(i, e["current"])
+            np.testing.assert_array_equal(vh.armature_current(p, y, V), e["current"])
