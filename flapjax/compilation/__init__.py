@@ -47,9 +47,9 @@ shows or empties the folder.
 from ._folder import (ENV_DIR, ENV_MIN_COMPILE, ENV_OFF, PROGRAMS_MAX_BYTES, XLA_MAX_BYTES, _enable_from_env,
                       cache_dir, cache_info, clear_cache, default_cache_dir, disable, enable)
 from ._prefetch import prefetched
-from ._program import program
+from ._program import FAST_COMPILE, program
 from ._timings import Timing, report, summarize, timing_summary, timings
 
-__all__ = ["program", "enable", "disable", "cache_dir", "default_cache_dir", "cache_info", "clear_cache",
+__all__ = ["program", "FAST_COMPILE", "enable", "disable", "cache_dir", "default_cache_dir", "cache_info", "clear_cache",
            "Timing", "timings", "summarize", "timing_summary", "report", "prefetched", "ENV_OFF", "ENV_DIR",
            "ENV_MIN_COMPILE"]

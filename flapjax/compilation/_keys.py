@@ -92,3 +92,26 @@ def _token(x) -> str:
 def _aval(x):
     a = jax.typeof(x)
     return jax.ShapeDtypeStruct(a.shape, a.dtype, weak_type=bool(getattr(a, "weak_type", False)))
+
+
+_OPTIONS_PREFIX = "compiler_options:"
+
+
+def _options_line(options: dict | None) -> str:
+    """A program's XLA compile options as one line of its key (empty: none)."""
+    return "" if not options else _OPTIONS_PREFIX + ",".join(f"{k}={options[k]!r}" for k in sorted(options))
+
+
+def _options_from_key(key: str | None) -> dict | None:
+    """The compile options a key's :func:`_options_line` holds, for the backend in use: XLA:CPU options
+    apply on the CPU only (None elsewhere, or where the key holds none)."""
+    import ast
+
+    if key is None:
+        return None
+    for line in key.split("\n"):
+        if line.startswith(_OPTIONS_PREFIX):
+            if jax.default_backend() != "cpu":
+                return None
+            return {k: ast.literal_eval(v) for k, v in (kv.split("=", 1) for kv in line[len(_OPTIONS_PREFIX):].split(","))}
+    return None

@@ -11,6 +11,7 @@ from pathlib import Path
 import jax
 
 from ._folder import cache_dir
+from ._keys import _options_from_key
 from ._store import _MEMORY, _path, _read, _stored_key
 
 
@@ -39,7 +40,8 @@ def _load(path: Path, key: str):
         if got is None:
             return None
         exp, tree = got
-        return key, (jax.jit(exp.call).lower(*exp.in_avals).compile(), tree), time.perf_counter() - t0
+        compiled = jax.jit(exp.call).lower(*exp.in_avals).compile(compiler_options=_options_from_key(key))
+        return key, (compiled, tree), time.perf_counter() - t0
     except Exception:  # whatever fails here is loaded (or reported) by the call that needs it
         return None
 

@@ -11,12 +11,22 @@ import jax
 
 from . import _prefetch
 from ._folder import cache_dir
-from ._keys import _aval, _environment, _module_source, _settings, _token, _Uncacheable
+from ._keys import _aval, _environment, _module_source, _options_from_key, _options_line, _settings, _token, _Uncacheable
 from ._store import _MEMORY, _UNEXPORTABLE, _path, _read, _write
 from ._timings import Timing, _record
 
 
-def program(fn=None, *, name: str | None = None):
+_OPTIONS: dict = {}  # label -> the XLA compile options of a program (part of its key)
+
+FAST_COMPILE = {"xla_cpu_use_fusion_emitters": False}
+"""``compiler_options`` for programs made of one large model differentiated through an ODE loop: XLA:CPU's
+classic emitters instead of its fusion emitters. Measured on the vehicle's wingbeat programs (quick
+co-design settings, 2 cores): the root step compiles in 4.7 s instead of 7.7 s, its second-derivative
+program in 10.7 s instead of 17.6 s, and both run as fast or faster (0.11 against 0.14 s, 0.37 against
+0.48 s). Ignored off the CPU."""
+
+
+def program(fn=None, *, name: str | None = None, compiler_options: dict | None = None):
     """``equinox.filter_jit`` whose traced program is kept on disk across runs.
 
     Array leaves of the arguments are traced (weakly typed ones as strongly typed arrays of
@@ -30,14 +40,18 @@ def program(fn=None, *, name: str | None = None):
     later, compiled while other work runs; the call waits for it).
 
     Arguments:
-        fn: the function; name: its name in keys and timings (default module.qualname).
+        fn: the function; name: its name in keys and timings (default module.qualname);
+            compiler_options: XLA options for its compilation on the CPU (e.g. :data:`FAST_COMPILE`;
+            part of its key: a stored program is compiled with them again).
 
     Returns:
         The wrapped function (``__wrapped__`` is ``fn``).
     """
     if fn is None:
-        return functools.partial(program, name=name)
+        return functools.partial(program, name=name, compiler_options=compiler_options)
     label = name or f"{fn.__module__}.{fn.__qualname__}"
+    if compiler_options:
+        _OPTIONS[label] = dict(compiler_options)
     jitted = eqx.filter_jit(fn)
 
     @functools.wraps(fn)
@@ -83,7 +97,8 @@ def _resolve(fn, label, args, kwargs, leaves, treedef):
             raise _Uncacheable(label)
         key = "\n".join([label, tree_text, ";".join(_token(s) for s in static),
                          ";".join(f"{a.shape}{a.dtype}{'w' if a.weak_type else ''}" for a in avals),
-                         _settings(), _environment(), _module_source(fn)])
+                         _settings(), _environment(), _module_source(fn)]
+                        + ([_options_line(_OPTIONS[label])] if label in _OPTIONS else []))
     except _Uncacheable:
         key = None
     return args, kwargs, mask, dyn, static, avals, key
@@ -95,16 +110,17 @@ def _build(fn, jitted, label, args, kwargs, treedef, mask, static, avals, key):
     exported, source, trace_s = None, "uncached", 0.0
     if key is not None and label not in _UNEXPORTABLE and cache_dir() is not None:
         exported, source, trace_s = _exported(fn, label, key, treedef, mask, static, avals)
+    options = _options_from_key(key)
     t0 = time.perf_counter()
     if exported is not None:
         exp, out_tree = exported
-        entry = (jax.jit(exp.call).lower(*avals).compile(), out_tree)
+        entry = (jax.jit(exp.call).lower(*avals).compile(compiler_options=options), out_tree)
     else:
         t_trace = time.perf_counter()
         lowered = jitted.lower(*args, **kwargs)
         trace_s = time.perf_counter() - t_trace
         t0 = time.perf_counter()
-        entry = (lowered.compile(), None)
+        entry = (lowered.compile(compiler_options=options), None)
     compile_s = time.perf_counter() - t0
     if key is not None:
         if len(_MEMORY) >= 256:

@@ -46,15 +46,19 @@ def test_reuse_across_processes_keys_and_corruption(tmp_path):
     # output_shapes: the shapes without running; the call that follows compiles nothing more
     assert first["shapes"] == {"y": [[2, 3], "float64"], "s": [[], "float64"]} and first["double"] == 6.0
     assert first["shape_sources"] == ["traced", "memory"]
+    # compiler options: compiled with them when traced, and again when loaded
+    assert first["fast"] == [1.0, 1.0, 1.0] and first["fast_source"] == "traced"
+    assert first["options"] == [{"xla_cpu_use_fusion_emitters": False}]
     again, err2 = _run(tmp_path)
     _check(again, 1.0)
     assert again["sources"] == ["disk", "disk"] and again["trace_s"] == [0.0, 0.0] and not err2
+    assert again["fast_source"] == "disk" and again["options"] == first["options"]
     assert again["shape_sources"] == ["disk", "memory"] and again["shapes"] == first["shapes"]
     # another static float is another program: traced anew, never served the first one's constant
     other, _ = _run(tmp_path, 3.0)
     _check(other, 3.0)
     assert other["sources"] == ["traced", "disk"]
-    assert len(list((tmp_path / "programs").glob("*.bin"))) == 4
+    assert len(list((tmp_path / "programs").glob("*.bin"))) == 5
     # an edited source is another program, though the function names are the same
     worker = tmp_path / "_cache_worker.py"
     worker.write_text(WORKER.read_text().replace("0.5 * s.k", "0.25 * s.k"))
@@ -83,10 +87,11 @@ def test_prefetch_loads_the_last_runs_programs(tmp_path):
     assert len(list((tmp_path / "programs").glob("*.used"))) == 1  # this run's programs, in order of use
     from flapjax.compilation import cache_info
 
-    assert cache_info(tmp_path)["programs"]["entries"] == 3  # energy, solve, double: the list is not an entry
+    assert cache_info(tmp_path)["programs"]["entries"] == 4  # energy, solve, double, fast: the list is not an entry
     again, err2 = _run(tmp_path, env_extra=pre)
     _check(again, 1.0)
     assert again["sources"] == ["prefetched", "prefetched"] and again["trace_s"] == [0.0, 0.0] and not err2
+    assert again["fast_source"] == "prefetched" and again["options"] == [{"xla_cpu_use_fusion_emitters": False}]
     # another static float: the stored program of the old one is loaded ahead but never served
     other, _ = _run(tmp_path, 3.0, env_extra=pre)
     _check(other, 3.0)
