@@ -25,7 +25,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.custom_derivatives import SymbolicZero
 
-from ..compilation import program
+from ..compilation import FAST_COMPILE, program
 from ..status import Status
 
 if TYPE_CHECKING:
@@ -78,6 +78,12 @@ class _Setup(eqx.Module):
         return dataclasses.replace(self, cycle=None)
 
     @property
+    def tangent_model(self) -> "_Setup":
+        """This setup without its warm start and held controls either: what :func:`_ab_tangents` is keyed by (it
+        takes the whole wingbeat input w), so that it can be prepared before the base cycle is settled."""
+        return dataclasses.replace(self, cycle=None, held=None)
+
+    @property
     def fourbar(self) -> bool:
         """Whether the base vehicle is crank-driven through a four-bar."""
         from ..vehicle import FourBar
@@ -112,8 +118,11 @@ class _Setup(eqx.Module):
                         (S, c, b.wing_mass * (S * c) / (S0 * c0), fixed[0], fixed[1]))
         if "drive.frequency" in v:
             T = 1.0 / v["drive.frequency"]
-        else:  # the base period (with the period free: its starting value, replaced by the solve's unknown)
+        elif self.cycle is not None or self.held is not None:  # the base period (with the period free: its
+            # starting value, replaced by the solve's unknown)
             T = jnp.asarray(self.cycle.value[2] if self.cycle is not None else self.held.value[0], jnp.float64)
+        else:  # a tangent_model: its programs take the period from their inputs
+            T = None
         return dataclasses.replace(p, drive=d, body=b), T
 
 
@@ -195,7 +204,8 @@ def _start(setup: _Setup, xp, fixed, y, u, T):
 def _beat(setup: _Setup, w):
     """One wingbeat from w (dense Tsit5, fixed steps): y(T), the electrical energy and force integrals, and
     phi and the currents at ``samples`` times of the period; status."""
-    from ..vehicle._wingbeat import _rate, _solve, _split
+    from ..vehicle import stroke_and_current, voltage
+    from ..vehicle._wingbeat import _solve, _split
 
     y0, u, T, xp, fixed = _split_w(setup, w)
     p, _ = setup.vehicle(xp, fixed)
@@ -203,15 +213,14 @@ def _beat(setup: _Setup, w):
     zT = sol.ys[-1]
     I = _split(zT[16:])
 
-    def at(t):
-        e, _ = _rate(p, t, sol.evaluate(t / T)[:16], u, T, None)
-        return e["phi"], e["current"]
+    def at(t):  # not the whole field: its equations would be transformed again with this loop's
+        return stroke_and_current(p, sol.evaluate(t / T)[:16], voltage(p, t, u, T))
 
     phi, cur = jax.lax.map(at, jnp.linspace(0.0, 1.0, setup.samples, endpoint=False) * T)
     return dict(y1=zT[:16], electrical=I["electrical"], force=I["force"], phi=phi, current=cur), st
 
 
-# An inner jit: both programs trace the wingbeat's Python once per process and transform its jaxpr
+# An inner jit: the wingbeat's Python is traced once per process, then its jaxpr transformed
 _beat_jit = jax.jit(_beat, static_argnums=0)
 
 
@@ -246,12 +255,16 @@ def _root_step(setup: _Setup, zeta):
 
 
 def _ab(setup: _Setup, w):
-    """The scaled per-wingbeat Jacobians A = dP/dy, B = dP/du at w (:func:`_scaled`)."""
+    """The scaled per-wingbeat Jacobians A = dP/dy, B = dP/du at w (:func:`_scaled`), from the wingbeat without
+    dense output (y(T) alone: the same steps as :func:`_beat`'s, 3 s less to compile with the quick settings)."""
+    from ..vehicle._wingbeat import _wingbeat_jit
+
     y0, u, T, xp, fixed = _split_w(setup, w)
     p, _ = setup.vehicle(xp, fixed)
     nu = u.shape[0]
-    J = jax.jacfwd(lambda yu: _beat_jit(setup, jnp.concatenate([yu, w[16 + nu:]]))[0]["y1"])(w[:16 + nu])
-    return _scaled(p, T, J[:, :16], J[:, 16:])  # (the samples are dead code to XLA here)
+    J = jax.jacfwd(lambda yu: _wingbeat_jit(p, yu[:16], yu[16:], T, steps=setup.steps, rtol=None, pitch=None,
+                                            adjoint="forward")[0])(w[:16 + nu])
+    return _scaled(p, T, J[:, :16], J[:, 16:])
 
 
 def _ab_tangents(setup: _Setup, w, W):
@@ -259,8 +272,8 @@ def _ab_tangents(setup: _Setup, w, W):
     return jax.vmap(lambda v: jax.jvp(functools.partial(_ab, setup), (w,), (v,))[1], in_axes=1, out_axes=-1)(W)
 
 
-_root_program = program(_root_step, name="flapjax.design.vehicle_root_step")
-_ab_program = program(_ab_tangents, name="flapjax.design.vehicle_ab_tangents")
+_root_program = program(_root_step, name="flapjax.design.vehicle_root_step", compiler_options=FAST_COMPILE)
+_ab_program = program(_ab_tangents, name="flapjax.design.vehicle_ab_tangents", compiler_options=FAST_COMPILE)
 _ROOTS: collections.OrderedDict = collections.OrderedDict()
 
 
@@ -348,7 +361,7 @@ def _jacobian_host(setup: _Setup, xp, fixed, V):
     V = np.asarray(V)
     S = S @ V
     JV = {k: d[k][..., :16] @ S + d[k][..., 16:] @ V for k in ("power", "force_error", "y", "u", "T", "phi", "current")}
-    dA, dB = _ab_program(setup.model, jnp.asarray(o["w"]), jnp.asarray(o["dw"][:, :16] @ S + o["dw"][:, 16:] @ V))
+    dA, dB = _ab_program(setup.tangent_model, jnp.asarray(o["w"]), jnp.asarray(o["dw"][:, :16] @ S + o["dw"][:, 16:] @ V))
     k = V.shape[1]
     JV.update(A=np.asarray(dA), B=np.asarray(dB), residual=np.zeros(k), status=np.zeros(k))
     return out, JV
@@ -387,12 +400,14 @@ def _chain(setup, xp, fixed):
 
 def compile_chain_ahead(problem: "VehicleDesignProblem") -> None:
     """Prepare the second-derivative program of the hover chain (:func:`_ab_tangents`, the gradient's) in a
-    background thread (``program.ahead``): its trace and compile overlap the base design's evaluation, the
-    sequential LQR weights and the solver's own programs until the first gradient."""
+    background thread (``program.ahead``): its trace and compile overlap the base cycle's settle and solve,
+    the sequential LQR weights and the solver's own programs until the first gradient. Its key holds neither
+    the cycle nor the held controls (:attr:`_Setup.tangent_model`): a problem on a first guess of the cycle
+    will do."""
     s = problem.setup
     k, m = len(s.physical), problem.fixed().shape[0]
     nw = 17 + s.base.value.n_inputs + k + m
-    _ab_program.ahead(s.model, np.zeros(nw), np.zeros((nw, max(k, m))))
+    _ab_program.ahead(s.tangent_model, np.zeros(nw), np.zeros((nw, max(k, m))))
 
 
 def _jvp_rule(setup, primals, tangents):

@@ -17,7 +17,7 @@ __all__ = ["VEHICLE_DESIGN_SCHEMA", "VEHICLE_SWEEP_SCHEMA", "KIND", "load_vehicl
 VEHICLE_DESIGN_SCHEMA = {
     "objective": Field(str, "min_power", choices=("min_power",), doc="total electrical hover power of both motors"),
     "quick": Field(bool, False, doc="test settings: 4 blade elements, 40 steps, 1 start, 2 x 4 L-BFGS iterations, "
-                                    "no random starts, derivative-free baseline of 10 evaluations, no polish or "
+                                    "no random starts, derivative-free baseline of 3 evaluations (a smoke test), no polish or "
                                     "sensitivity check"),
     "starts": Field(int, 1, min=1, max=64, doc="multi-start count (start 0: the sequential design)"),
     "seed": Field(int, 0, min=0, doc="seed of the random starts"),

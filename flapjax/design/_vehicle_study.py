@@ -33,7 +33,7 @@ from ._config import sweep_is_active
 __all__ = ["run_vehicle_design", "build_vehicle_design", "QUICK", "QUICK_LQR"]
 
 QUICK = dict(blade_elements=4, steps=40, samples=24, starts=1, outer=2, inner=4, random_starts=0,
-             derivative_free_evaluations=10, polish=False, check_sensitivities=False)
+             derivative_free_evaluations=3, polish=False, check_sensitivities=False)
 """The ``quick = true`` settings of ``[design]`` (tests): coarse model, one start, few iterations, no KKT polish
 and no sensitivity check."""
 QUICK_LQR = dict(starts=1, steps=20, rounds=2)
@@ -110,16 +110,15 @@ def build_vehicle_design(config=None, *, ahead: bool = False) -> dict:
     if fourbar:
         limits["transmission_min"] = cons["transmission_angle_min"]
     u0, T0, free = initial_waveform(p, c)
-    y0, u0, T0 = limit_cycle_guess(p, u0, T0, steps=steps, settle=int(wf["settle"]))
     variables = {VARIABLE_NAMES[k]: tuple(v) for k, v in c["design"]["variables"].items() if v}
     weights = tuple(WEIGHT_GROUPS) if s["weights"] else ()
-    guess = vehicle_design_problem(p, (y0, u0, T0), variables=variables, weights=weights,
-                                   weight_bound=float(s["log_weight_bound"]), limits=limits, steps=steps,
-                                   samples=int(s["samples"]), newton_steps=int(c["limit_cycle"]["max_iterations"]),
-                                   tol=float(c["limit_cycle"]["tolerance"]), free=free)
-    if ahead and not _sweep_only(c):  # the co-design's gradients
-        compile_chain_ahead(guess)
-    problem, lc = solve_base_cycle(guess)
+    kw = dict(variables=variables, weights=weights, weight_bound=float(s["log_weight_bound"]), limits=limits,
+              steps=steps, samples=int(s["samples"]), newton_steps=int(c["limit_cycle"]["max_iterations"]),
+              tol=float(c["limit_cycle"]["tolerance"]), free=free)
+    if ahead and not _sweep_only(c):  # the co-design's gradients, from the first moment the shapes are known
+        compile_chain_ahead(vehicle_design_problem(p, (np.zeros(16), u0, T0), **kw))
+    y0, u0, T0 = limit_cycle_guess(p, u0, T0, steps=steps, settle=int(wf["settle"]))
+    problem, lc = solve_base_cycle(vehicle_design_problem(p, (y0, u0, T0), **kw))
     f0 = float(lc["frequency_hz"]) if fourbar else float(c["drive"]["frequency"])
     return dict(config=cfg, settings=s, params=p, cycle=lc, limits=limits, frequency_hz=f0,
                 problem=problem if lc["status"] == 0 else None)

@@ -49,7 +49,7 @@ import lineax as lx
 import numpy as np
 import optimistix as optx
 
-from ..compilation import program
+from ..compilation import FAST_COMPILE, program
 from ..status import Status
 from ._model import VehicleParams
 from ._wingbeat import wingbeat
@@ -191,7 +191,7 @@ def _newton(prob: _Shooting, z0, k_fixed, rtol, atol, max_steps, line_search=Tru
 _solve = program(_newton, name="flapjax.vehicle.limit_cycle_newton")
 
 
-@program
+@program(compiler_options=FAST_COMPILE)
 def _settle(p, y0, u, T, n, steps):
     pc = dataclasses.replace(p, clamped=True)
 
