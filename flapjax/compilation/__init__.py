@@ -16,7 +16,8 @@ function's qualified name, the input tree (with every static field of every equi
 Module), each static leaf, the shape and dtype of each array leaf, a hash of the source
 of every flapjax module, the versions of jax, jaxlib, equinox, diffrax, optimistix,
 lineax, optax and numpy, the backend and device count, and the JAX settings that change
-tracing (x64, dtype promotion, matmul precision, ``XLA_FLAGS``). The file stores that key
+tracing (x64, dtype promotion, matmul precision, ``XLA_FLAGS``), and the program's XLA compile options
+(``program(compiler_options=...)``, given to every compile of it). The file stores that key
 and a SHA-256 of its payload; both are checked before the payload is deserialized.
 Functions of closures or lambdas, whose behaviour their name does not capture, are
 never stored (they are compiled in-process as usual).

@@ -102,16 +102,17 @@ def _options_line(options: dict | None) -> str:
     return "" if not options else _OPTIONS_PREFIX + ",".join(f"{k}={options[k]!r}" for k in sorted(options))
 
 
+def _for_backend(options: dict | None) -> dict | None:
+    """XLA:CPU compile options apply on the CPU only (None elsewhere)."""
+    return options if options and jax.default_backend() == "cpu" else None
+
+
 def _options_from_key(key: str | None) -> dict | None:
-    """The compile options a key's :func:`_options_line` holds, for the backend in use: XLA:CPU options
-    apply on the CPU only (None elsewhere, or where the key holds none)."""
+    """The compile options a key's :func:`_options_line` holds (:func:`_for_backend`), or None."""
     import ast
 
-    if key is None:
-        return None
-    for line in key.split("\n"):
+    for line in (key or "").split("\n"):
         if line.startswith(_OPTIONS_PREFIX):
-            if jax.default_backend() != "cpu":
-                return None
-            return {k: ast.literal_eval(v) for k, v in (kv.split("=", 1) for kv in line[len(_OPTIONS_PREFIX):].split(","))}
+            return _for_backend({k: ast.literal_eval(v) for k, v in
+                                 (kv.split("=", 1) for kv in line[len(_OPTIONS_PREFIX):].split(","))})
     return None

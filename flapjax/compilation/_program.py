@@ -11,7 +11,8 @@ import jax
 
 from . import _prefetch
 from ._folder import cache_dir
-from ._keys import _aval, _environment, _module_source, _options_from_key, _options_line, _settings, _token, _Uncacheable
+from ._keys import (_aval, _environment, _for_backend, _module_source, _options_from_key, _options_line, _settings,
+                    _token, _Uncacheable)
 from ._store import _MEMORY, _UNEXPORTABLE, _path, _read, _write
 from ._timings import Timing, _record
 
@@ -19,11 +20,11 @@ from ._timings import Timing, _record
 _OPTIONS: dict = {}  # label -> the XLA compile options of a program (part of its key)
 
 FAST_COMPILE = {"xla_cpu_use_fusion_emitters": False}
-"""``compiler_options`` for programs made of one large model differentiated through an ODE loop: XLA:CPU's
-classic emitters instead of its fusion emitters. Measured on the vehicle's wingbeat programs (quick
-co-design settings, 2 cores): the root step compiles in 4.7 s instead of 7.7 s, its second-derivative
-program in 10.7 s instead of 17.6 s, and both run as fast or faster (0.11 against 0.14 s, 0.37 against
-0.48 s). Ignored off the CPU."""
+"""``compiler_options`` for programs made of one large model differentiated through an ODE loop, or run only
+a few times: XLA:CPU's classic emitters instead of its fusion emitters. Measured on the vehicle's wingbeat
+programs (quick co-design settings, 2 cores, 2026-12-22): the root step compiles in 5.0 s instead of 8.9 s
+and runs in 0.07 s instead of 0.13 s; its second-derivative program compiles in 15.0 s instead of 17.3 s
+and runs as fast (0.29 s). Ignored off the CPU."""
 
 
 def program(fn=None, *, name: str | None = None, compiler_options: dict | None = None):
@@ -110,7 +111,7 @@ def _build(fn, jitted, label, args, kwargs, treedef, mask, static, avals, key):
     exported, source, trace_s = None, "uncached", 0.0
     if key is not None and label not in _UNEXPORTABLE and cache_dir() is not None:
         exported, source, trace_s = _exported(fn, label, key, treedef, mask, static, avals)
-    options = _options_from_key(key)
+    options = _options_from_key(key) if key is not None else _for_backend(_OPTIONS.get(label))
     t0 = time.perf_counter()
     if exported is not None:
         exp, out_tree = exported

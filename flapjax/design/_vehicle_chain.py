@@ -273,7 +273,9 @@ def _ab_tangents(setup: _Setup, w, W):
 
 
 _root_program = program(_root_step, name="flapjax.design.vehicle_root_step", compiler_options=FAST_COMPILE)
-_ab_program = program(_ab_tangents, name="flapjax.design.vehicle_ab_tangents", compiler_options=FAST_COMPILE)
+# (compiled in a background thread: on one thread, so that the foreground's compiles keep the other core)
+_ab_program = program(_ab_tangents, name="flapjax.design.vehicle_ab_tangents",
+                      compiler_options=dict(FAST_COMPILE, xla_cpu_parallel_codegen_split_count=1))
 _ROOTS: collections.OrderedDict = collections.OrderedDict()
 
 

@@ -63,7 +63,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..compilation import program
+from ..compilation import FAST_COMPILE, program
 from ..optimize import AbstractProblem, Evaluation
 from ..status import Status
 from ._vehicle_chain import _base_values, _Frozen, _hover_chain, _Setup  # noqa: F401  (_Frozen: tests)
@@ -240,7 +240,7 @@ class VehicleDesignProblem(AbstractProblem):
                 "status": status_names(np.reshape(o["status"], (1,)))[0]}
 
 
-@program
+@program(compiler_options=FAST_COMPILE)  # a few calls per run: its compile is what counts
 def _outputs_at(problem: VehicleDesignProblem, x):
     o = problem.outputs(x)
     return {k: o[k] for k in ("power", "exact", "rho_smooth", "residual", "force_error", "T", "u", "y", "status", "A", "B")}

@@ -368,10 +368,11 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
             constraints[name] = e
 
     # ---- derivative-free baseline, same wall time
-    t_ev = time.perf_counter()
-    problem.info(x_opt)
-    per_eval = max(time.perf_counter() - t_ev, 1e-3)
-    budget = int(s["derivative_free_evaluations"]) or max(int(res.wall_s / per_eval), 10)
+    budget = int(s["derivative_free_evaluations"])
+    if not budget:  # the co-design's wall time, in evaluations timed at its optimum
+        t_ev = time.perf_counter()
+        problem.info(x_opt)
+        budget = max(int(res.wall_s / max(time.perf_counter() - t_ev, 1e-3)), 10)
     nm = opt.nelder_mead(problem, np.asarray(problem.to_u(jnp.asarray(x_seq)))[None], max_evaluations=budget,
                          scale=float(res.objective_initial) if np.isfinite(res.objective_initial) else 1.0)
     dfree = {"objective": nm["objective"], "design": nm["design"], "evaluations": nm["evaluations"], "wall_s": nm["wall_s"],

@@ -313,24 +313,14 @@ def blade_element(p: HoverParams, q, qd, beta, beta_dot):
     Returns:
         points [2, N, 3], forces [2, N, 3] (global frame, N per element).
     """
-    pts, _, f = _blade_loads(p, q, qd, beta, beta_dot)
-    return pts, f
-
-
-def _blade_loads(p: HoverParams, q, qd, beta, beta_dot):
-    """:func:`blade_element`'s points and forces, with the points' partial velocities d pts / dq [2, N, 3, 8]
-    (one forward Jacobian gives the element velocities and, transposed, the generalised forces)."""
-    def points(q_, b_):
-        pts, e_s, _, e_n = segment_geometry(p, q_, b_)
-        return pts, (pts, e_s, e_n)
-
-    (Jq, Jb), (pts, e_s, e_n) = jax.jacfwd(points, argnums=(0, 1), has_aux=True)(q, beta)
-    vel = Jq @ qd + Jb @ beta_dot
+    (pts, e_s, _, e_n), (vel, *_) = jax.jvp(
+        lambda q_, b_: segment_geometry(p, q_, b_), (q, beta), (qd, beta_dot)
+    )
     area = p.wing_chord * p.wing_length / p.n_segments
     Up = vel - jnp.sum(vel * e_s[:, None, :], -1, keepdims=True) * e_s[:, None, :]
     un = jnp.sum(vel * e_n[:, None, :], -1, keepdims=True)
     f = -0.5 * p.air_density * area * 2 * CL_MAX * _safe_norm(Up)[..., None] * un * e_n[:, None, :]
-    return pts, Jq, f
+    return pts, f
 
 
 def generalized_aero(p: HoverParams, q, qd, beta, beta_dot):
@@ -341,8 +331,9 @@ def generalized_aero(p: HoverParams, q, qd, beta, beta_dot):
         of mass in the global frame, ``force_body`` and ``moment_body`` in the body frame,
         ``aero_power`` = Q . qd = sum F_i . v_i [W] (negative: the air takes energy).
     """
-    pts, Jq, f = _blade_loads(p, q, qd, beta, beta_dot)
-    Q = jnp.einsum("wnim,wni->m", Jq, f)  # sum J_i^T F_i
+    pts, f = blade_element(p, q, qd, beta, beta_dot)
+    _, vjp = jax.vjp(lambda q_: segment_geometry(p, q_, beta)[0], q)
+    (Q,) = vjp(f)
     force = jnp.sum(f, axis=(0, 1))
     moment = jnp.sum(jnp.cross(pts - q[0:3], f), axis=(0, 1))
     R = rotation_zyx(q[3:6])

@@ -10,7 +10,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..compilation import program, timings
+from ..compilation import FAST_COMPILE, program, timings
 from ..status import Status, status_names
 from ._problem import AbstractProblem, stack_problems
 from ._solver import (SolverOptions, kkt_blocks_central, lagrangian, one_start, polish, polish_evaluations, refine,
@@ -144,7 +144,7 @@ def _pick(r, problem, scale, opts):
     return F, feasible, int(np.argmin(viol)), "infeasible"
 
 
-@program
+@program(compiler_options=FAST_COMPILE)  # run once per solve: its compile is what counts
 def _sensitivity_grad(problem, u, mult, scale):
     return eqx.filter_grad(lambda p: lagrangian(p, u, mult, scale))(problem)
 

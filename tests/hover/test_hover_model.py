@@ -233,7 +233,7 @@ def test_potential_energy_gradient_is_weight():
 def test_poses_and_element_geometry_match_an_independent_formula():
     """body_poses and segment_geometry (the two wings vmapped, the rotation written out) against scipy's
     ZYX Euler rotation and the wing frames R Rz(-phi_L), R Rz(phi_R) in numpy; the generalised aerodynamic
-    force sum J_i^T F_i (one forward Jacobian) against a reverse-mode product through the points."""
+    force sum J_i^T F_i (a reverse-mode product through the points) against the points' forward Jacobian."""
     from scipy.spatial.transform import Rotation
 
     from flapjax.hover import body_poses
@@ -262,6 +262,6 @@ def test_poses_and_element_geometry_match_an_independent_formula():
             np.testing.assert_allclose(e_s[w], Rw @ [0.0, sgn, 0.0], rtol=0, atol=1e-15)
             np.testing.assert_allclose(e_c[w], Rw @ chord, rtol=0, atol=1e-15)
         _, f = blade_element(P, q[i], qd[i], beta, jnp.zeros(2))
-        _, vjp = jax.vjp(lambda a: segment_geometry(P, a, beta)[0], q[i])
-        np.testing.assert_allclose(generalized_aero(P, q[i], qd[i], beta, jnp.zeros(2))["Q"], vjp(f)[0],
-                                   rtol=1e-12, atol=1e-15)
+        J = jax.jacfwd(lambda a: segment_geometry(P, a, beta)[0])(q[i])  # [2, N, 3, 8]
+        np.testing.assert_allclose(generalized_aero(P, q[i], qd[i], beta, jnp.zeros(2))["Q"],
+                                   np.einsum("wnim,wni->m", J, f), rtol=1e-12, atol=1e-15)
