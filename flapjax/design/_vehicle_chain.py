@@ -73,14 +73,15 @@ class _Setup(eqx.Module):
 
     @property
     def model(self) -> "_Setup":
-        """This setup without its warm start (``cycle``): what the chain's programs are keyed by, so that the
-        base cycle's solve and the designs' share them."""
+        """This setup without its warm start (``cycle``): what the warm-start program :func:`_start` is keyed by, so
+        that the base cycle's solve and the designs' share it."""
         return dataclasses.replace(self, cycle=None)
 
     @property
     def tangent_model(self) -> "_Setup":
-        """This setup without its warm start and held controls either: what :func:`_ab_tangents` is keyed by (it
-        takes the whole wingbeat input w), so that it can be prepared before the base cycle is settled."""
+        """This setup without its warm start and held controls either: what the chain's two programs are keyed by
+        (:func:`_root_step` takes the held controls as an input, :func:`_ab_tangents` the whole wingbeat input
+        w), so that both can be prepared before the base cycle is settled."""
         return dataclasses.replace(self, cycle=None, held=None)
 
     @property
@@ -176,16 +177,17 @@ def _split_w(setup: _Setup, w):
     return w[:16], w[16:16 + nu], w[16 + nu], w[17 + nu:17 + nu + n], w[17 + nu + n:]
 
 
-def _inputs(setup: _Setup, zeta):
+def _inputs(setup: _Setup, zeta, held):
     """The wingbeat's inputs w at zeta = (z [16] shooting unknowns of :func:`flapjax.vehicle.hover_solution`,
-    xp [n], fixed [4]), the held control coordinates being the base's (``setup.held``)."""
+    xp [n], fixed [4]), the held control coordinates being ``held`` (the base's, ``setup.held``)."""
     from ..vehicle import controls_to_u
     from ..vehicle._hover import _Shooting
 
     n = len(setup.physical)
     z, xp, fixed = zeta[:16], zeta[16:16 + n], zeta[16 + n:]
     p, T = setup.vehicle(xp, fixed)
-    y0, k = _Shooting(p, setup.steps, setup.free).unpack(z, jnp.asarray(setup.held.value).at[0].set(T))
+    T = held[0] if T is None else T
+    y0, k = _Shooting(p, setup.steps, setup.free).unpack(z, held.at[0].set(T))
     u, T1 = controls_to_u(p, k)
     return jnp.concatenate([y0, u, jnp.stack([T1]), xp, fixed])
 
@@ -224,14 +226,15 @@ def _beat(setup: _Setup, w):
 _beat_jit = jax.jit(_beat, static_argnums=0)
 
 
-def _root_step(setup: _Setup, zeta):
-    """One Newton evaluation at zeta = (z, xp, fixed): the outputs (shooting residual ``r``, power, force error,
+def _root_step(setup: _Setup, zeta, held):
+    """One Newton evaluation at zeta = (z, xp, fixed) with the held control coordinates ``held`` (an input, so
+    that the program is keyed by :attr:`_Setup.tangent_model` and prepared before the base cycle): the outputs (shooting residual ``r``, power, force error,
     y, u, T, the sampled phi and currents), their Jacobians ``d`` in zeta, the scaled A, B, the wingbeat
     inputs w with dw/dzeta, and the status (forward mode: one wingbeat with len(w) tangents)."""
     from ..vehicle import crank_shift, state_scale
 
-    w = _inputs(setup, zeta)
-    dw = jax.jacfwd(functools.partial(_inputs, setup))(zeta)
+    w = _inputs(setup, zeta, held)
+    dw = jax.jacfwd(lambda q: _inputs(setup, q, held))(zeta)
 
     def beat(w_):
         F, st = _beat_jit(setup, w_)
@@ -240,7 +243,7 @@ def _root_step(setup: _Setup, zeta):
     dF, (F, st) = jax.jacfwd(beat, has_aux=True)(w)
 
     def outputs(q):  # the wingbeat replaced by its linearisation at w: exact values and first derivatives
-        w_ = _inputs(setup, q)
+        w_ = _inputs(setup, q, held)
         dw_ = w_ - jax.lax.stop_gradient(w_)
         Fl = {k: F[k] + jnp.tensordot(dF[k], dw_, axes=1) for k in F}
         y0, u, T, xp, fixed = _split_w(setup, w_)
@@ -279,8 +282,8 @@ _ab_program = program(_ab_tangents, name="flapjax.design.vehicle_ab_tangents",
 _ROOTS: collections.OrderedDict = collections.OrderedDict()
 
 
-def _at_zeta(model, z, xp, fixed):
-    o = _root_program(model, jnp.asarray(np.concatenate([z, xp, fixed])))
+def _at_zeta(setup, z, xp, fixed):
+    o = _root_program(setup.tangent_model, jnp.asarray(np.concatenate([z, xp, fixed])), jnp.asarray(setup.held.value))
     return jax.tree.map(np.asarray, o)
 
 
@@ -301,7 +304,7 @@ def _newton_host(setup: _Setup, xp, fixed, max_steps=None):
         return _ROOTS[key]
     model, xp, fixed = setup.model, np.asarray(xp, np.float64), np.asarray(fixed, np.float64)
     z = np.asarray(_start(model, jnp.asarray(xp), jnp.asarray(fixed), *(jnp.asarray(c, jnp.float64) for c in setup.cycle.value)))
-    o, ok, steps = _at_zeta(model, z, xp, fixed), False, 0
+    o, ok, steps = _at_zeta(setup, z, xp, fixed), False, 0
     while steps < max_steps:
         r = o["out"]["r"]
         try:
@@ -315,7 +318,7 @@ def _newton_host(setup: _Setup, xp, fixed, max_steps=None):
             break
         t, f0 = 1.0, 0.5 * float(r @ r)
         while True:
-            o1 = _at_zeta(model, z + t * dz, xp, fixed)
+            o1 = _at_zeta(setup, z + t * dz, xp, fixed)
             r1 = o1["out"]["r"]
             f1 = 0.5 * float(r1 @ r1) if np.all(np.isfinite(r1)) else np.inf
             if f1 <= (1.0 - 2e-4 * t) * f0 or t < 1e-3:
@@ -401,14 +404,15 @@ def _chain(setup, xp, fixed):
 
 
 def compile_chain_ahead(problem: "VehicleDesignProblem") -> None:
-    """Prepare the second-derivative program of the hover chain (:func:`_ab_tangents`, the gradient's) in a
-    background thread (``program.ahead``): its trace and compile overlap the base cycle's settle and solve,
-    the sequential LQR weights and the solver's own programs until the first gradient. Its key holds neither
-    the cycle nor the held controls (:attr:`_Setup.tangent_model`): a problem on a first guess of the cycle
-    will do."""
+    """Prepare the hover chain's two programs in a background thread (``program.ahead``), the root step (the base
+    cycle's solve needs it first) then the second-derivative program (the gradient's): their traces and
+    compiles overlap the base cycle's settle, the sequential LQR weights and the solver's own programs. Their
+    keys hold neither the cycle nor the held controls (:attr:`_Setup.tangent_model`): a problem on a first
+    guess of the cycle will do."""
     s = problem.setup
     k, m = len(s.physical), problem.fixed().shape[0]
     nw = 17 + s.base.value.n_inputs + k + m
+    _root_program.ahead(s.tangent_model, np.zeros(16 + k + m), np.zeros_like(s.held.value))  # needed first
     _ab_program.ahead(s.tangent_model, np.zeros(nw), np.zeros((nw, max(k, m))))
 
 
