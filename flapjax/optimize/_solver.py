@@ -41,7 +41,8 @@ class SolverOptions(eqx.Module):
         start_spread: ``None``: starts uniform in the box; a number: Gaussian around the
             base design with this standard deviation (box coordinates).
         feasible_starts: keep only sampled starts that satisfy every constraint.
-        inner_solver: ``"adam"`` (projection) or ``"lbfgs"`` (sine transform).
+        inner_solver: ``"adam"`` (projection) or ``"lbfgs"`` (sine transform; its backtracking line search
+            takes an evaluation whose status is not OK as no value, +inf, and steps back from it).
         outer: multiplier updates (and continuation stages, see ``AbstractProblem.anneal``).
         inner: inner steps per update (Adam steps, or the L-BFGS iteration cap).
         lr, lr_final, lr_outer_decay: Adam step, decayed within a round from
@@ -167,7 +168,10 @@ def _adam_round(problem, u, mult, rho, scale, k, best, opts):
 
 
 def _lbfgs_round(problem, u, mult, rho, scale, best, opts):
-    fun = lambda z: _merit(problem, _to_u(z, opts), mult, rho, scale)[0]  # noqa: E731
+    def fun(z):  # a failed evaluation has no value: the line search backtracks from it (as nelder_mead's rule)
+        m, (_, ev) = _merit(problem, _to_u(z, opts), mult, rho, scale)
+        return jnp.where(ev.status == Status.OK, m, jnp.inf)
+
     opt = optax.lbfgs(linesearch=optax.scale_by_backtracking_linesearch(max_backtracking_steps=20, store_grad=True))
     z = _from_u(u, opts)
     v0, g0 = jax.value_and_grad(fun)(z)

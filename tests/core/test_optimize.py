@@ -155,3 +155,34 @@ def test_a_second_solve_of_the_same_shape_compiles_nothing():
     r = solve(q, opts)
     assert r.compile_s == 0.0
     assert abs(r.objective - solve(q, opts).objective) == 0.0
+
+
+class Cliff(AbstractProblem):
+    """min (x - 0.9)^2 on [0, 1] whose evaluation fails (NOT_CONVERGED, a finite but meaningless value, as a
+    limit cycle that was not found) for x > 0.6: the best design with a valid evaluation is x = 0.6."""
+
+    lower: jax.Array
+    upper: jax.Array
+    variables: tuple = eqx.field(static=True, default=("x",))
+    log_scale: tuple = eqx.field(static=True, default=(False,))
+    maximize: bool = eqx.field(static=True, default=False)
+    inequality_names: tuple = eqx.field(static=True, default=())
+    equality_names: tuple = eqx.field(static=True, default=())
+
+    def evaluate(self, x):
+        f = (x[0] - 0.9) ** 2
+        st = jnp.where(x[0] > 0.6, Status.NOT_CONVERGED, Status.OK).astype(jnp.int32)
+        return Evaluation(f, jnp.zeros((0,)), jnp.zeros((0,)), st, f)
+
+    def initial(self):
+        return jnp.asarray([0.2])
+
+
+def test_lbfgs_line_search_rejects_failed_evaluations():
+    # Before the rule, the line search took the failed x = 0.9 and the result was the start (its only valid iterate)
+    p = Cliff(jnp.asarray([0.0]), jnp.asarray([1.0]))
+    r = solve(p, SolverOptions(starts=1, inner_solver="lbfgs", outer=1, inner=30, polish=False, track_best=True),
+              sensitivities=False)
+    assert r.status == "ok"
+    assert 0.5 < r.x[0] <= 0.6, r.x
+    assert r.objective < (0.5 - 0.9) ** 2
