@@ -177,25 +177,26 @@ def _lbfgs_round(problem, u, mult, rho, scale, best, opts):
     v0, g0 = jax.value_and_grad(fun)(z)
 
     def cond(c):
-        z, v, g, state, k, evals, gnorm, df = c
+        z, v, g, state, k, evals, gnorm, df, best = c
         return (k < opts.inner) & (gnorm > opts.inner_tol) & (df > 1e-13)
 
     def body(c):
-        z, v, g, state, k, evals, gnorm, df = c
+        z, v, g, state, k, evals, gnorm, df, best = c
         upd, state = opt.update(g, state, z, value=v, grad=g, value_fn=fun)
         z2 = optax.apply_updates(z, upd)
         ev = evals + jnp.asarray(optax.tree_utils.tree_get(state, "num_linesearch_steps"), jnp.int32)
         g2 = optax.tree_utils.tree_get(state, "grad")
         v2 = optax.tree_utils.tree_get(state, "value")
-        return z2, v2, g2, state, k + 1, ev, jnp.linalg.norm(g2), jnp.abs(v - v2) / (1.0 + jnp.abs(v))
+        if opts.track_best:  # every accepted iterate is a candidate (an AL round may end just infeasible)
+            u2 = _to_u(z2, opts)
+            _, (c2, e2) = _merit(problem, u2, mult, rho, scale)
+            best = _consider(best, problem, u2, c2, e2, opts)
+        return z2, v2, g2, state, k + 1, ev, jnp.linalg.norm(g2), jnp.abs(v - v2) / (1.0 + jnp.abs(v)), best
 
-    c0 = (z, v0, g0, opt.init(z), jnp.asarray(0), jnp.asarray(1, jnp.int32), jnp.linalg.norm(g0), jnp.asarray(jnp.inf))
-    z, *_, evals, _, _ = jax.lax.while_loop(cond, body, c0)
-    u = _to_u(z, opts)
-    if opts.track_best:
-        _, (c, ev) = _merit(problem, u, mult, rho, scale)
-        best = _consider(best, problem, u, c, ev, opts)
-    return u, best, evals
+    c0 = (z, v0, g0, opt.init(z), jnp.asarray(0), jnp.asarray(1, jnp.int32), jnp.linalg.norm(g0), jnp.asarray(jnp.inf),
+          best)
+    z, *_, evals, _, _, best = jax.lax.while_loop(cond, body, c0)
+    return _to_u(z, opts), best, evals
 
 
 def augmented_lagrangian(problem: AbstractProblem, u0, scale, opts: SolverOptions):

@@ -186,3 +186,31 @@ def test_lbfgs_line_search_rejects_failed_evaluations():
     assert r.status == "ok"
     assert 0.5 < r.x[0] <= 0.6, r.x
     assert r.objective < (0.5 - 0.9) ** 2
+
+
+class Ramp(AbstractProblem):
+    """min (x - 0.9)^2 on [0, 1] s.t. x <= 0.5: with a soft penalty one AL round ends at an infeasible x."""
+
+    lower: jax.Array
+    upper: jax.Array
+    variables: tuple = eqx.field(static=True, default=("x",))
+    log_scale: tuple = eqx.field(static=True, default=(False,))
+    maximize: bool = eqx.field(static=True, default=False)
+    inequality_names: tuple = eqx.field(static=True, default=("cap",))
+    equality_names: tuple = eqx.field(static=True, default=())
+
+    def evaluate(self, x):
+        f = (x[0] - 0.9) ** 2
+        return Evaluation(f, jnp.stack([x[0] / 0.5 - 1.0]), jnp.zeros((0,)), jnp.asarray(Status.OK), f)
+
+    def initial(self):
+        return jnp.asarray([0.1])
+
+
+def test_lbfgs_track_best_keeps_the_best_feasible_iterate_of_a_round():
+    # The round ends infeasible (x ~ 0.63 with rho = 1); before, only round ends were candidates: the start came back
+    p = Ramp(jnp.asarray([0.0]), jnp.asarray([1.0]))
+    r = solve(p, SolverOptions(starts=1, inner_solver="lbfgs", outer=1, inner=30, rho=1.0, polish=False,
+                               track_best=True, scale_objective=False), sensitivities=False)
+    assert r.status == "ok"
+    assert 0.1 < r.x[0] <= 0.5, r.x
