@@ -14,7 +14,8 @@ A cold command spends most of its time turning Python into XLA programs: *tracin
 An entry never serves a different program. The key of a traced program holds the
 function's qualified name, the input tree (with every static field of every equinox
 Module), each static leaf, the shape and dtype of each array leaf, a hash of the source
-of every flapjax module, the versions of jax, jaxlib, equinox, diffrax, optimistix,
+of every flapjax module and of every other file that defines the function, a class of
+its input tree (bases included) or a static callable (a user's problem class), the versions of jax, jaxlib, equinox, diffrax, optimistix,
 lineax, optax and numpy, the backend and device count, and the JAX settings that change
 tracing (x64, dtype promotion, matmul precision, ``XLA_FLAGS``), and the program's XLA compile options
 (``program(compiler_options=...)``, given to every compile of it). The file stores that key

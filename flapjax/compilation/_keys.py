@@ -61,6 +61,39 @@ def _module_source(fn) -> str:
         raise _Uncacheable(f"no source for {mod}") from e
 
 
+_LIBRARIES = {"flapjax", "jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax", "optax", "numpy", "builtins"}
+
+
+@functools.lru_cache(maxsize=None)
+def _file_hash(module: str) -> str:
+    """A hash of the file of a loaded module (its source does not change under a running process)."""
+    import sys
+
+    f = getattr(sys.modules.get(module), "__file__", None)
+    if not f:
+        raise _Uncacheable(f"no source for {module}")
+    return hashlib.sha256(Path(f).read_bytes()).hexdigest()[:24]
+
+
+def _tree_sources(treedef, static) -> str:
+    """Hashes of the files outside flapjax (and the versioned libraries and the standard library) that define
+    the classes of a call's pytree nodes (with their bases) and its static callables: a user's problem class
+    whose source changed must not find the program of the old one."""
+    import sys
+
+    mods, todo = set(), [treedef]
+    while todo:
+        td = todo.pop()
+        nd = td.node_data()
+        if nd is not None:
+            mods.update(getattr(c, "__module__", None) for c in getattr(nd[0], "__mro__", ()))
+        todo.extend(td.children())
+    mods.update(getattr(x, "__module__", None) for x in static if callable(x))
+    own = sorted(m for m in mods if m and m.split(".")[0] not in _LIBRARIES
+                 and m.split(".")[0] not in sys.stdlib_module_names)
+    return ";".join(f"{m}:{_file_hash(m)}" for m in own)
+
+
 def _settings() -> str:
     c = jax.config
     return f"x64={c.jax_enable_x64}|promotion={c.jax_numpy_dtype_promotion}|matmul={c.jax_default_matmul_precision}"

@@ -12,7 +12,7 @@ import jax
 from . import _prefetch
 from ._folder import cache_dir
 from ._keys import (_aval, _environment, _for_backend, _module_source, _options_from_key, _options_line, _settings,
-                    _token, _Uncacheable)
+                    _token, _tree_sources, _Uncacheable)
 from ._store import _MEMORY, _UNEXPORTABLE, _path, _read, _write
 from ._timings import Timing, _record
 
@@ -98,7 +98,7 @@ def _resolve(fn, label, args, kwargs, leaves, treedef):
             raise _Uncacheable(label)
         key = "\n".join([label, tree_text, ";".join(_token(s) for s in static),
                          ";".join(f"{a.shape}{a.dtype}{'w' if a.weak_type else ''}" for a in avals),
-                         _settings(), _environment(), _module_source(fn)]
+                         _settings(), _environment(), _module_source(fn), _tree_sources(treedef, static)]
                         + ([_options_line(_OPTIONS[label])] if label in _OPTIONS else []))
     except _Uncacheable:
         key = None

@@ -264,3 +264,27 @@ def test_an_interrupted_console_run_does_not_wait_for_a_background_compile(tmp_p
     env = dict(os.environ, FLAPJAX_NO_CACHE="1")
     r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=300)
     assert r.stdout.split() == ["running"] and r.returncode == 130, (r.stdout, r.stderr[-2000:])
+
+
+def test_a_changed_user_class_is_not_served_the_old_program(tmp_path):
+    # The program's own file is unchanged; the class of its argument lives in another file, which changes
+    (tmp_path / "userprob.py").write_text("import equinox as eqx, jax\n\nclass M(eqx.Module):\n    a: jax.Array\n\n"
+                                          "    def __call__(self, x):\n        return self.a * x\n")
+    script = tmp_path / "main.py"
+    script.write_text("import json, jax.numpy as jnp\nimport flapjax\nfrom flapjax.compilation import program, timings\n"
+                      "import userprob\n\n@program\ndef f(m, x):\n    return m(x)\n\nwith timings() as log:\n"
+                      "    v = float(f(userprob.M(jnp.asarray(2.0)), jnp.asarray(3.0)))\n"
+                      "print(json.dumps({'v': v, 'source': log[-1].source}))\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("FLAPJAX_", "PYTEST_"))}
+    env.update(JAX_PLATFORMS="cpu", FLAPJAX_CACHE_DIR=str(tmp_path / "cache"), FLAPJAX_CACHE_MIN_COMPILE_S="0",
+               PYTHONPATH=str(tmp_path))
+
+    def run():
+        p = subprocess.run([sys.executable, str(script)], env=env, capture_output=True, text=True, timeout=180)
+        assert p.returncode == 0, p.stderr[-2000:]
+        return json.loads(p.stdout.strip().splitlines()[-1])
+
+    assert run() == {"v": 6.0, "source": "traced"}
+    assert run() == {"v": 6.0, "source": "disk"}  # the same sources: the stored program
+    (tmp_path / "userprob.py").write_text((tmp_path / "userprob.py").read_text().replace("self.a * x", "self.a + x"))
+    assert run() == {"v": 5.0, "source": "traced"}
