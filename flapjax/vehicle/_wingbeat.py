@@ -60,7 +60,7 @@ def _field(p, s, z, u, T, pitch):
 
 # An inner jit: the solver's stages, its first evaluation and every transformation of them (jvp, vmap
 # within the step and stage loops' fixed points) reuse one traced field instead of re-transforming its
-# ~2,500 equations at each call site: the co-design's second-derivative program traces in 7 s instead of
+# ~1,560 equations at each call site: the co-design's second-derivative program traces in 7 s instead of
 # 20 s (quick settings). XLA inlines the call: the compiled programs are the same.
 _field_jit = jax.jit(_field, static_argnames="pitch")
 
