@@ -121,3 +121,21 @@ def physical_constraints(problem: DesignProblem, result) -> dict:
         b.pop("kind", None)
         out[f"bound:{v}"] = dict(b, unit=PARAMETERS[v].si or PARAMETERS[v].unit or "-")
     return out
+
+
+def starts_table(starts: list) -> dict:
+    """The ``starts.csv`` columns of a :class:`~flapjax.optimize.Result`'s ``starts``.
+
+    Arguments:
+        starts: ``Result.starts``.
+
+    Returns:
+        ``{column: list}``: start, objective (NaN where none), feasible, violation (the largest
+        constraint violation; NaN where none), polished, status.
+    """
+    nan = float("nan")
+    return {"start": list(range(len(starts))),
+            "objective": [nan if s["objective"] is None else s["objective"] for s in starts],
+            "feasible": [s["feasible"] for s in starts],
+            "violation": [nan if s.get("violation") is None else s["violation"] for s in starts],
+            "polished": [s["polished"] for s in starts], "status": [s["status"] for s in starts]}

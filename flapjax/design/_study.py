@@ -20,7 +20,7 @@ from ..progress import info, progress
 from ..study import Study
 from ._config import DesignConfig, build_problem, design_config
 from ._problem import OBJECTIVES
-from ._results import check_named_sensitivities, named_sensitivities, physical_constraints
+from ._results import check_named_sensitivities, named_sensitivities, physical_constraints, starts_table
 from ._sweep import evaluate_designs, expand, feasible_mask, pareto_mask
 from ._vehicle import get_values
 
@@ -56,12 +56,9 @@ def _optimise(cfg: DesignConfig, study: Study) -> list[str]:
         "verified": res.verified, "compile_s": res.compile_s,
         "evaluations": res.evaluations + (grid["points"] if grid else 0), "status": res.status,
     })
-    study.tables["starts.csv"] = {
-        "start": list(range(len(res.starts))),
-        "objective": [s["objective"] if s["objective"] is not None else float("nan") for s in res.starts],
-        "feasible": [s["feasible"] for s in res.starts], "polished": [s["polished"] for s in res.starts],
-        "status": [s["status"] for s in res.starts]}
-    study.readme["starts.csv"] = "one row per start: the objective it reached, feasibility, KKT polish, status"
+    study.tables["starts.csv"] = starts_table(res.starts)
+    study.readme["starts.csv"] = ("one row per start: the objective it reached, feasibility, largest constraint "
+                                  "violation, KKT polish, status")
     from ._plots import landscape, sensitivity_bars
 
     study.figures["sensitivity.png"] = lambda path: sensitivity_bars(elas, path)

@@ -29,6 +29,7 @@ from .. import optimize as opt
 from ..progress import info, progress
 from ..study import Study
 from ._config import sweep_is_active
+from ._results import starts_table
 
 __all__ = ["run_vehicle_design", "build_vehicle_design", "QUICK", "QUICK_LQR"]
 
@@ -435,10 +436,9 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
                   status=status)
     study.readme["summary.json"] = ("co-designed vehicle: objective, design, exact constraints, sensitivities, hover "
                                     "residual, the sequential and derivative-free baselines, checks, provenance")
-    study.tables["starts.csv"] = {"start": list(range(len(res.starts))),
-                                  "objective": [st["objective"] if st["objective"] is not None else float("nan") for st in res.starts],
-                                  "feasible": [st["feasible"] for st in res.starts], "status": [st["status"] for st in res.starts]}
-    study.readme["starts.csv"] = "one row per start of the co-design: power reached, feasibility, status"
+    study.tables["starts.csv"] = starts_table(res.starts)
+    study.readme["starts.csv"] = ("one row per start of the co-design: power reached, feasibility, largest constraint "
+                                  "violation, KKT polish, status")
     study.data.update(problem=problem, result=res, base_cycle=lc)
     if sweep is not None:
         _attach_sweep(study, sweep)

@@ -35,7 +35,8 @@ class Result:
         status: ``"ok"`` (verified KKT point, or a feasible point when the polish is off),
             ``"not_converged"``, ``"infeasible"`` or the model's own.
         verified: the KKT polish verified it.
-        starts: per-start objective, status, feasibility.
+        starts: per-start objective, status, feasibility, largest constraint violation (the
+            problem's constraint units, as ``feasibility_tol`` sees them) and whether it was polished.
         evaluations: model evaluations (value and gradient counted once; the polish counted per
             Jacobian column).
         wall_s, compile_s: run and compile seconds.
@@ -140,8 +141,8 @@ def _pick(r, problem, scale, opts):
     ok = (r["status"] == Status.OK) & feasible
     pool = ok if ok.any() else feasible
     if pool.any():
-        return F, feasible, int(np.argmin(np.where(pool, rank, np.inf))), ("ok" if ok.any() else "not_converged")
-    return F, feasible, int(np.argmin(viol)), "infeasible"
+        return F, feasible, viol, int(np.argmin(np.where(pool, rank, np.inf))), ("ok" if ok.any() else "not_converged")
+    return F, feasible, viol, int(np.argmin(viol)), "infeasible"
 
 
 @program(compiler_options=FAST_COMPILE)  # run once per solve: its compile is what counts
@@ -225,7 +226,7 @@ def solve(problem: AbstractProblem, opts: SolverOptions = SolverOptions(), *, u_
 
 
 def _finish(problem, r, u0s, scale, opts, want_sens, wall, compile_s):
-    F, feasible, k, status = _pick(r, problem, scale, opts)
+    F, feasible, viol, k, status = _pick(r, problem, scale, opts)
     u = jnp.asarray(r["u"][k])
     mult = jnp.asarray(r["mult"][k])
     sets = (r["at_lo"][k], r["at_hi"][k], r["active"][k])
@@ -233,7 +234,8 @@ def _finish(problem, r, u0s, scale, opts, want_sens, wall, compile_s):
     f0 = float(_objective_at(problem, jnp.asarray(u0s[0])))
     sens = _sensitivities(problem, u, mult, scale) if want_sens else {}
     starts = [{"objective": float(F[i]) if np.isfinite(F[i]) else None, "status": status_names(r["status"][i:i + 1])[0],
-               "feasible": bool(feasible[i]), "polished": bool(r["polished"][i])} for i in range(len(F))]
+               "feasible": bool(feasible[i]), "violation": float(viol[i]) if np.isfinite(viol[i]) else None,
+               "polished": bool(r["polished"][i])} for i in range(len(F))]
     return Result(problem=problem, u=np.asarray(u), x=x, design={v: float(x[j]) for j, v in enumerate(problem.variables)},
                   objective=float(F[k]), objective_initial=f0, multipliers=np.asarray(mult),
                   constraints=_constraints(problem, u, x, np.asarray(r["c"][k]), sets, opts), sensitivities=sens,

@@ -145,6 +145,10 @@ def test_infeasible_problem_reports_status():
     r = solve(p, SolverOptions(starts=2, outer=4, inner=50))
     assert r.status == "infeasible"
     assert not r.constraints["sum"]["satisfied"]
+    # each start reports its largest violation: (x0 + x1) / 0.05 - 1 >= 1 on the box (x0 >= 0, x1 >= 0.1)
+    assert [s["feasible"] for s in r.starts] == [False, False]
+    assert all(s["violation"] >= 1.0 - 1e-12 for s in r.starts)
+    assert min(s["violation"] for s in r.starts) == r.constraints["sum"]["value"]  # the least violating is picked
 
 
 def test_a_second_solve_of_the_same_shape_compiles_nothing():

@@ -53,7 +53,8 @@ def test_design_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path):
     assert s["constraints"]["amplitude_max"]["unit"] == "rad"
     for f in ("README.txt", "starts.csv", "sensitivity.png", "landscape.png"):
         assert (out / f).exists(), f
-    assert len((out / "starts.csv").read_text().splitlines()) == 3
+    rows = (out / "starts.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[0].split(",") == ["start", "objective", "feasible", "violation", "polished", "status"]
     before = snapshot(out)
     t0 = time.perf_counter()
     assert main(["design", str(cfg), "--out", str(out), "-q"]) == 2
