@@ -17,8 +17,8 @@ KKT polish) and checks it against independent things:
     bound with |elasticity| >= 1e-6) match central differences of the optimum re-solved by KKT Newton to
     1e-4 relative.
 
-Takes ~10 min on 2 cores in quick mode (mostly compilation); ``--full`` ~16 min, plus ~100 s per checked
-sensitivity. Exits 1 if a required check fails.
+Takes ~3.5 min on 2 cores in quick mode (mostly compilation); ``--full --check all`` ~10 min.
+Exits 1 if a required check fails.
 """
 
 from __future__ import annotations
