@@ -5,10 +5,17 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import sys
 from pathlib import Path
 
 import jax
 import numpy as np
+
+
+# The libraries whose versions are in every key (so their files need no hash of their own)
+_VERSIONED = ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax", "optax", "numpy")
+# Top-level packages whose files a key does not hash: flapjax's sources and those versions are in every key
+_NOT_HASHED = frozenset({"flapjax", *_VERSIONED, *sys.stdlib_module_names})
 
 
 def _sources() -> tuple[Path, list[Path]]:
@@ -28,7 +35,7 @@ def _environment() -> str:
         h.update(str(f.relative_to(pkg)).encode())
         h.update(f.read_bytes())
     versions = []
-    for name in ("jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax", "optax", "numpy"):
+    for name in _VERSIONED:
         try:
             versions.append(f"{name}={metadata.version(name)}")
         except metadata.PackageNotFoundError:
@@ -61,14 +68,9 @@ def _module_source(fn) -> str:
         raise _Uncacheable(f"no source for {mod}") from e
 
 
-_LIBRARIES = {"flapjax", "jax", "jaxlib", "equinox", "diffrax", "optimistix", "lineax", "optax", "numpy", "builtins"}
-
-
 @functools.lru_cache(maxsize=None)
 def _file_hash(module: str) -> str:
     """A hash of the file of a loaded module (its source does not change under a running process)."""
-    import sys
-
     f = getattr(sys.modules.get(module), "__file__", None)
     if not f:
         raise _Uncacheable(f"no source for {module}")
@@ -79,8 +81,6 @@ def _tree_sources(treedef, static) -> str:
     """Hashes of the files outside flapjax (and the versioned libraries and the standard library) that define
     the classes of a call's pytree nodes (with their bases) and its static callables: a user's problem class
     whose source changed must not find the program of the old one."""
-    import sys
-
     mods, todo = set(), [treedef]
     while todo:
         td = todo.pop()
@@ -89,8 +89,7 @@ def _tree_sources(treedef, static) -> str:
             mods.update(getattr(c, "__module__", None) for c in getattr(nd[0], "__mro__", ()))
         todo.extend(td.children())
     mods.update(getattr(x, "__module__", None) for x in static if callable(x))
-    own = sorted(m for m in mods if m and m.split(".")[0] not in _LIBRARIES
-                 and m.split(".")[0] not in sys.stdlib_module_names)
+    own = sorted(m for m in mods if m and m.split(".")[0] not in _NOT_HASHED)
     return ";".join(f"{m}:{_file_hash(m)}" for m in own)
 
 

@@ -137,5 +137,5 @@ def starts_table(starts: list) -> dict:
     return {"start": list(range(len(starts))),
             "objective": [nan if s["objective"] is None else s["objective"] for s in starts],
             "feasible": [s["feasible"] for s in starts],
-            "violation": [nan if s.get("violation") is None else s["violation"] for s in starts],
+            "violation": [nan if s["violation"] is None else s["violation"] for s in starts],
             "polished": [s["polished"] for s in starts], "status": [s["status"] for s in starts]}
