@@ -38,9 +38,10 @@ class LQRResult(eqx.Module):
         residual: relative Riccati residual ``|F(S)| / max(1, |S|)`` (Frobenius).
         spectral_radius: largest |eigenvalue| of ``A - B K``.
         iterations: SDA iterations used.
-        status: ``OK``; ``UNSTABLE`` if (A, B) is not stabilisable (no stabilising solution:
-            closed loop not Schur, or the iteration diverged / went non-finite);
-            ``NOT_CONVERGED`` if the iteration limit was reached without meeting ``tol``.
+        status: ``OK``; ``UNSTABLE`` if (A, B) is not stabilisable (the iteration diverged /
+            went non-finite, or its converged S does not make the closed loop Schur or is not
+            positive semi-definite); ``NOT_CONVERGED`` if the run stopped (``max_iter``) with its
+            last step above ``max(tol, 1e-10)`` or the residual of its S above 1e-8.
     """
 
     S: Float[Array, "*b n n"]
@@ -101,19 +102,23 @@ def stein_solve(Ac, C):
 
 
 @jax.custom_jvp
-def _dare_S(A, B, Q, R):
-    S, _, _ = _sda(A, B, Q, R, 100, 1e-15)
+def _implicit_S(S, A, B, Q, R):
+    """``S`` (the doubling's solution of the DARE at ``(A, B, Q, R)``), carrying the derivative of the
+    stabilising solution by the implicit function theorem; the tangent of ``S`` itself is ignored (the
+    caller passes the iteration's result with its gradient stopped)."""
     return S
 
 
-@_dare_S.defjvp
-def _dare_S_jvp(primals, tangents):
+@_implicit_S.defjvp
+def _implicit_S_jvp(primals, tangents):
     """Implicit function theorem on F(S) = 0: with the optimal K held fixed (envelope:
     dF/dK = 0 at the optimum), dS solves the Stein equation
-    ``dS - Ac^T dS Ac = dQ + K^T dR K + dAc^T S Ac + Ac^T S dAc``, ``dAc = dA - dB K``."""
-    A, B, Q, R = primals
-    dA, dB, dQ, dR = tangents
-    S = _dare_S(A, B, Q, R)
+    ``dS - Ac^T dS Ac = dQ + K^T dR K + dAc^T S Ac + Ac^T S dAc``, ``dAc = dA - dB K``.
+    ``S`` is passed through :func:`_implicit_S` again, so that higher derivatives see its
+    implicit dependence on ``(A, B, Q, R)`` too."""
+    S, A, B, Q, R = primals
+    _, dA, dB, dQ, dR = tangents
+    S = _implicit_S(S, A, B, Q, R)
     K = jnp.linalg.solve(R + B.T @ S @ B, B.T @ S @ A)
     Ac = A - B @ K
     dAc = dA - dB @ K
@@ -129,8 +134,10 @@ def spectral_radius(M) -> Array:
 
 def _dlqr_single(A, B, Q, R, max_iter, tol):
     A, B, Q, R = (jnp.asarray(X, jnp.float64) for X in (A, B, Q, R))
-    Hs, k, delta = _sda(*(jax.lax.stop_gradient(X) for X in (A, B, Q, R)), max_iter, tol)
-    S = _dare_S(A, B, Q, R)
+    # one doubling run, driven by max_iter and tol: its iterate is the returned S, and its last step
+    # (k, delta) and the residual of that S decide the status
+    H, k, delta = _sda(*(jax.lax.stop_gradient(X) for X in (A, B, Q, R)), max_iter, tol)
+    S = _implicit_S(H, A, B, Q, R)
     M = R + B.T @ S @ B
     K = jnp.linalg.solve(M, B.T @ S @ A)
     Sd = jax.lax.stop_gradient(S)
@@ -139,9 +146,13 @@ def _dlqr_single(A, B, Q, R, max_iter, tol):
     rho = spectral_radius(jax.lax.stop_gradient(A) - jax.lax.stop_gradient(B) @ Kd)
     finite = jnp.all(jnp.isfinite(Sd)) & jnp.all(jnp.isfinite(Kd)) & jnp.isfinite(rho)
     psd = jnp.min(jnp.linalg.eigvalsh(jnp.where(finite, Sd, 0.0))) >= -1e-8 * jnp.maximum(1.0, jnp.linalg.norm(Sd))
-    stable = finite & (rho < 1.0) & psd & jnp.isfinite(delta)
-    status = jnp.where(~stable, Status.UNSTABLE,
-                       jnp.where((res > 1e-8) | (delta > jnp.maximum(tol, 1e-10)), Status.NOT_CONVERGED, Status.OK))
+    finite = finite & jnp.isfinite(delta)
+    converged = (delta <= jnp.maximum(tol, 1e-10)) & (res <= 1e-8)
+    stable = (rho < 1.0) & psd
+    # non-finite: diverged (not stabilisable); cut short: not converged (an early iterate need not
+    # stabilise); converged but not stabilising: unstable
+    status = jnp.where(~finite, Status.UNSTABLE,
+                       jnp.where(~converged, Status.NOT_CONVERGED, jnp.where(stable, Status.OK, Status.UNSTABLE)))
     status = status.astype(jnp.int32)
     ok = status == Status.OK
     S = jnp.where(ok, S, 0.0)
@@ -159,7 +170,11 @@ def dlqr(A, B, Q, R, *, max_iter: int = 100, tol: float = 1e-15) -> LQRResult:
         B: (..., n, m).
         Q: (..., n, n), symmetric positive semi-definite.
         R: (..., m, m), symmetric positive definite.
-        max_iter, tol: SDA iteration limit and relative step tolerance.
+        max_iter, tol: the doubling's iteration limit and its tolerance on the relative step
+            ``|H_k+1 - H_k| / max(1, |H_k+1|)``. One doubling run gives S, ``iterations`` and the
+            status: ``OK`` needs its last step ``<= max(tol, 1e-10)`` and the relative Riccati
+            residual of that S ``<= 1e-8``; else ``NOT_CONVERGED`` (``UNSTABLE`` before both, see
+            :class:`LQRResult`).
 
     Returns:
         :class:`LQRResult`; S and K are zeros (never NaN) where ``status != OK``.

@@ -114,3 +114,44 @@ def test_smooth_spectral_radius_bounds_and_gradient():
     D = jnp.asarray(rng.normal(size=lq.shape))
     fd = (float(obj(lq + 1e-6 * D)) - float(obj(lq - 1e-6 * D))) / 2e-6
     assert abs(float(jnp.sum(g * D)) - fd) < 1e-6 * max(1.0, abs(fd))
+
+
+def test_one_doubling_run_gives_the_solution_and_its_status():
+    """``max_iter`` and ``tol`` drive the one doubling run whose iterate is returned: cut short, the status,
+    the iteration count and the residual all describe that iterate (not a second, converged solve)."""
+    A, B, Q, R = (np.asarray(X[0]) for X in _systems(seed=5))
+    text = str(jax.make_jaxpr(lambda *a: C.dlqr(*a))(A, B, Q, R))
+    assert text.count("while[") == 1, "one doubling run per DARE"
+    full = C.dlqr(A, B, Q, R)
+    S_ref = scipy.linalg.solve_discrete_are(A, B, Q, R)
+    assert int(full.status) == Status.OK and 1 < int(full.iterations) < 100
+    assert np.linalg.norm(np.asarray(full.S) - S_ref) / np.linalg.norm(S_ref) < 1e-9
+    short = C.dlqr(A, B, Q, R, max_iter=1)
+    assert int(short.status) == Status.NOT_CONVERGED and int(short.iterations) == 1
+    assert float(short.residual) > 1e-8  # the residual of the one-step iterate, not of a converged S
+    assert not np.any(np.asarray(short.S)) and not np.any(np.asarray(short.K))  # zeros where not OK
+    # one step fewer than the run needs reports non-convergence; the full count does not
+    assert int(C.dlqr(A, B, Q, R, max_iter=int(full.iterations) - 1).status) == Status.NOT_CONVERGED
+    again = C.dlqr(A, B, Q, R, max_iter=int(full.iterations))
+    assert int(again.status) == Status.OK and np.array_equal(np.asarray(again.S), np.asarray(full.S))
+    # a loose tolerance stops the run early: the returned S is that early iterate
+    loose = C.dlqr(A, B, Q, R, tol=1e-3)
+    assert int(loose.iterations) < int(full.iterations)
+    assert float(loose.residual) > float(full.residual)
+
+
+def test_dare_second_derivative_matches_central_fd_of_the_gradient():
+    """The implicit derivative composes: the Hessian-vector product of a function of S equals central
+    differences of its gradient (the co-design's polish differentiates the LQR twice)."""
+    A, B, Q, R = (jnp.asarray(X[2]) for X in _systems(N=3, n=3, m=1, seed=6))
+
+    def f(logq):
+        return jnp.sum(C.dlqr(A, B, jnp.diag(jnp.exp(logq)), R).S ** 2)
+
+    g = jax.jit(jax.grad(f))
+    x = jnp.asarray([0.1, -0.2, 0.3])
+    v = jnp.asarray([0.3, 0.5, -0.4])
+    hv = jax.jit(lambda x: jax.jvp(jax.grad(f), (x,), (v,))[1])(x)
+    h = 1e-5
+    fd = (np.asarray(g(x + h * v)) - np.asarray(g(x - h * v))) / (2 * h)
+    assert np.allclose(np.asarray(hv), fd, rtol=1e-6, atol=1e-8 * np.abs(fd).max()), (hv, fd)
