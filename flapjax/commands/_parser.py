@@ -7,7 +7,7 @@ import argparse
 import importlib
 
 # Order is the order shown in --help. A missing module is skipped.
-COMMANDS = ["sweep", "bench", "linkage", "hover", "control", "vehicle", "design", "config", "cache"]
+COMMANDS = ["sweep", "bench", "linkage", "hover", "control", "vehicle", "design", "export", "mujoco", "config", "cache"]
 
 
 def _load_commands():

@@ -44,6 +44,7 @@ from ._control import (RECOVERY_PERTURBATIONS, clip_inputs, input_scale, stabili
                        vehicle_lqr, vehicle_recovery_metrics)
 from ._config import KIND, load_config, vehicle_params_from_config
 from ._study import README_FILES, STATE_NAMES, initial_waveform, run
+from ._mjcf import to_mjcf
 
 __all__ = [
     # drive trains
@@ -64,4 +65,6 @@ __all__ = [
     "vehicle_recovery_metrics",
     # config and study
     "KIND", "load_config", "vehicle_params_from_config", "README_FILES", "STATE_NAMES", "initial_waveform", "run",
+    # interop
+    "to_mjcf",
 ]
