@@ -8,8 +8,10 @@ go through :func:`flapjax.commands._runner.run_study` (config -> ``--out`` check
 code 2. Every subcommand takes ``--quiet``, ``--verbose``, ``--no-cache`` (no compilation
 cache: :mod:`flapjax.compilation`) and ``--distributed`` (join a ``jax.distributed`` run:
 :func:`flapjax.sharding.initialize`; process 0 alone prints and writes). Ctrl-C and SIGTERM
-stop a run cleanly with exit code 130 (chunked runs keep their finished chunks); the console script
-exits at once then, without waiting for a program being compiled in the background.
+stop a run cleanly with exit code 130 (chunked runs keep their finished chunks, and no ``summary.json``
+is written after the signal). The console script ends within about a second then (:mod:`flapjax._interrupt`),
+even while the main thread is in a long compile, without tearing the interpreter down around threads
+still compiling.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import signal
 import sys
 import threading
 
+from . import _interrupt
 from .commands._parser import COMMANDS, _load_commands, build_parser  # noqa: F401  (re-exported)
 from .config import ConfigError
 
@@ -27,18 +30,27 @@ def _sigterm(signum, frame):
     raise KeyboardInterrupt
 
 
-def _exit_if_compiling(code: int) -> None:
-    """End the process now with ``code`` if a program is being compiled in the background
-    (:mod:`flapjax.compilation`, ``wrapped.ahead``): the interpreter would wait for it (a minute and more)."""
-    from .compilation._program import ahead_running
-
-    if ahead_running():
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(code)
-
-
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line ``argv`` (``None``: ``sys.argv[1:]``, the console script) and return its exit code.
+
+    The console script (``argv`` is ``None``, in the main thread) watches for Ctrl-C and SIGTERM from
+    its start (:func:`flapjax._interrupt.install`) and ends with ``os._exit(130)`` once one arrives,
+    whatever the run was doing; a caller of ``main([...])`` gets 130 back and keeps its process.
+    """
+    if argv is not None or threading.current_thread() is not threading.main_thread():
+        return _main(argv, console=False)
+    uninstall = _interrupt.install()
+    try:
+        return _main(argv, console=True)
+    except KeyboardInterrupt:  # (before the run: while the commands load)
+        _interrupt.exit_now(130)
+    finally:
+        if _interrupt.interrupted():  # whatever the interrupt turned into: an error, or a run that went on
+            _interrupt.exit_now(130)
+        uninstall()
+
+
+def _main(argv, console: bool) -> int:
     from .progress import set_verbosity
 
     parser = build_parser()
@@ -69,9 +81,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
+        if console:  # at once: no teardown around threads still compiling
+            _interrupt.exit_now(130)
         print("interrupted", file=sys.stderr)
-        if argv is None:  # the console script (a caller of main([...]) keeps its process)
-            _exit_if_compiling(130)
         return 130
     except BrokenPipeError:  # stdout closed early (e.g. piped into `head`): not an error of the run
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())

@@ -52,7 +52,17 @@ def _take_prefetched(key: str):
     fut = _PENDING.pop(key, None)
     if fut is None or fut.cancel():
         return None, 0.0
-    got = fut.result()
+    if not fut.done():
+        from ..progress import working
+        from ._program import describe
+
+        what = describe(key.split("\n", 1)[0])  # (a key's first line is the program's name)
+        text = (f"waiting for {what}, compiling in the background" if getattr(fut, "flapjax_ahead", False)
+                else f"loading {what} from the compilation cache")
+        with working(text, after=0.0 if getattr(fut, "flapjax_ahead", False) else 2.0):
+            got = fut.result()
+    else:
+        got = fut.result()
     return (got[1], got[2]) if got is not None and got[0] == key else (None, 0.0)
 
 

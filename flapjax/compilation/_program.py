@@ -18,6 +18,7 @@ from ._timings import Timing, _record
 
 
 _OPTIONS: dict = {}  # label -> the XLA compile options of a program (part of its key)
+_WHAT: dict = {}  # label -> what the program computes, in words (progress notices)
 
 FAST_COMPILE = {"xla_cpu_use_fusion_emitters": False}
 """``compiler_options`` for programs made of one large model differentiated through an ODE loop, or run only
@@ -27,7 +28,7 @@ and runs in 0.07 s instead of 0.13 s; its second-derivative program compiles in 
 and runs as fast (0.29 s). Ignored off the CPU."""
 
 
-def program(fn=None, *, name: str | None = None, compiler_options: dict | None = None):
+def program(fn=None, *, name: str | None = None, compiler_options: dict | None = None, what: str | None = None):
     """``equinox.filter_jit`` whose traced program is kept on disk across runs.
 
     Array leaves of the arguments are traced (weakly typed ones as strongly typed arrays of
@@ -38,21 +39,27 @@ def program(fn=None, *, name: str | None = None, compiler_options: dict | None =
     gives the output's ``ShapeDtypeStruct`` tree without running it, from the stored program
     (loaded or traced once, and kept for the call), e.g. for a ``jax.pure_callback``.
     ``wrapped.ahead(*args)`` prepares the call's program in a background thread (a program needed
-    later, compiled while other work runs; the call waits for it).
+    later, compiled while other work runs; the call waits for it). Inside a study's stage report
+    (:func:`flapjax.progress.stages`) a call that traces and compiles says so as it starts ("compiling
+    the wingbeat map, first run only": the bar's text on a terminal, a line otherwise), as does one
+    whose stored program takes more than 2 s to load.
 
     Arguments:
         fn: the function; name: its name in keys and timings (default module.qualname);
             compiler_options: XLA options for its compilation on the CPU (e.g. :data:`FAST_COMPILE`;
-            part of its key: a stored program is compiled with them again).
+            part of its key: a stored program is compiled with them again); what: what it computes, in
+            words, for the progress notices (default: its name).
 
     Returns:
         The wrapped function (``__wrapped__`` is ``fn``).
     """
     if fn is None:
-        return functools.partial(program, name=name, compiler_options=compiler_options)
+        return functools.partial(program, name=name, compiler_options=compiler_options, what=what)
     label = name or f"{fn.__module__}.{fn.__qualname__}"
     if compiler_options:
         _OPTIONS[label] = dict(compiler_options)
+    if what:
+        _WHAT[label] = str(what)
     jitted = eqx.filter_jit(fn)
 
     @functools.wraps(fn)
@@ -105,9 +112,36 @@ def _resolve(fn, label, args, kwargs, leaves, treedef):
     return args, kwargs, mask, dyn, static, avals, key
 
 
+def describe(label: str) -> str:
+    """What the program named ``label`` computes, in words (its ``what=``), else its name."""
+    return _WHAT.get(label, label)
+
+
+def _notice(label, key):
+    """``(text, after seconds)`` of the progress notice of building a program (:func:`_build`)."""
+    what = describe(label)
+    if cache_dir() is None:
+        return f"compiling {what} (the compilation cache is off)", 0.0
+    if key is None or label in _UNEXPORTABLE:
+        return f"compiling {what}", 0.0
+    path = _path(key)
+    if path is not None and path.exists():  # stored: loaded and compiled from XLA's cache, if it is there
+        return f"loading {what} from the compilation cache", 2.0
+    return f"compiling {what}, first run only", 0.0
+
+
 def _build(fn, jitted, label, args, kwargs, treedef, mask, static, avals, key):
     """Load (disk) or trace, then compile a call's program, kept in memory:
-    ``((compiled, output tree or None), source, trace_s, compile_s)``."""
+    ``((compiled, output tree or None), source, trace_s, compile_s)``; said while it runs
+    (:func:`flapjax.progress.working`)."""
+    from ..progress import working
+
+    text, after = _notice(label, key)
+    with working(text, after=after):
+        return _build_quietly(fn, jitted, label, args, kwargs, treedef, mask, static, avals, key)
+
+
+def _build_quietly(fn, jitted, label, args, kwargs, treedef, mask, static, avals, key):
     exported, source, trace_s = None, "uncached", 0.0
     if key is not None and label not in _UNEXPORTABLE and cache_dir() is not None:
         exported, source, trace_s = _exported(fn, label, key, treedef, mask, static, avals)
@@ -153,12 +187,6 @@ def _prepare(fn, jitted, label, args, kwargs, leaves, treedef):
 
 
 _AHEAD_POOL = None
-
-
-def ahead_running() -> bool:
-    """Whether a ``wrapped.ahead`` program is being prepared in the background right now (the process would
-    wait for it at exit: :func:`flapjax.cli.main` exits at once on Ctrl-C instead)."""
-    return any(getattr(f, "flapjax_ahead", False) and not f.done() for f in list(_prefetch._PENDING.values()))
 
 
 def _ahead(fn, jitted, label, args, kwargs, leaves, treedef):

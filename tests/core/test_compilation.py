@@ -236,36 +236,6 @@ def test_ahead_prepares_in_the_background_and_the_call_waits_for_it():
     assert not [k for k in _prefetch._PENDING if k.startswith("tests.core.ahead")]
 
 
-_SLOW_AHEAD = """
-import sys, time
-import numpy as np
-import jax.numpy as jnp
-from flapjax import cli
-from flapjax.compilation import _program, program
-
-def slow(a):
-    for _ in range(4000):
-        a = jnp.sin(a) * 1.0001
-    return a
-
-program(slow, name="tests.core.slow_ahead").ahead(np.zeros(3))
-time.sleep(0.3)
-print("running" if _program.ahead_running() else "done", flush=True)
-cli._exit_if_compiling(130)
-print("waited", flush=True)
-"""
-
-
-def test_an_interrupted_console_run_does_not_wait_for_a_background_compile(tmp_path):
-    """Ctrl-C in the console script while ``wrapped.ahead`` compiles: the process ends at once (exit 130),
-    not when the compile ends."""
-    script = tmp_path / "slow_ahead.py"  # a file: a program's key needs its function's source (not `python -c`)
-    script.write_text(_SLOW_AHEAD)
-    env = dict(os.environ, FLAPJAX_NO_CACHE="1")
-    r = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=300)
-    assert r.stdout.split() == ["running"] and r.returncode == 130, (r.stdout, r.stderr[-2000:])
-
-
 def test_a_changed_user_class_is_not_served_the_old_program(tmp_path):
     # The program's own file is unchanged; the class of its argument lives in another file, which changes
     (tmp_path / "userprob.py").write_text("import equinox as eqx, jax\n\nclass M(eqx.Module):\n    a: jax.Array\n\n"

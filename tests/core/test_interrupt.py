@@ -1,0 +1,163 @@
+"""Ctrl-C and SIGTERM in the console script (flapjax._interrupt): exit 130, one line, no crash, no summary.json.
+
+The run under test is ``flapjax hover`` with its study replaced by a stand-in that blocks in the way a
+cold run does (a C call that never returns to Python, a busy Python loop, a background compile), so
+each case costs an import, not a compile. The real cold ``flapjax vehicle`` is tests/core/test_interrupt_pty.py.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from _pty import CRASH_SIGNS, run_on_a_terminal
+
+# MODE picks how the stand-in study spends its time once it has printed "started"
+STAND_IN = r'''
+import ctypes, os, sys, threading, time
+import flapjax.cli as cli
+import flapjax.hover as hover
+
+def stand_in(cfg, **kwargs):
+    mode = os.environ["MODE"]
+    if mode == "ahead":  # a program traced in a background thread (wrapped.ahead); its tracing ends with a mark
+        import jax.numpy as jnp
+        import numpy as np
+        from flapjax.compilation import program
+
+        def slow(a):
+            for _ in range(600):
+                time.sleep(0.01)
+                a = jnp.sin(a)
+            open(os.environ["MARK"], "w").close()
+            return a
+
+        program(slow, name="tests.core.interrupt_ahead").ahead(np.zeros(3))
+    print("started", flush=True)
+    if mode == "blocked":  # the main thread in a C call that returns neither to Python nor on a signal:
+        libc = ctypes.CDLL(None)  # a (normal, all-zero) mutex locked twice by one thread deadlocks
+        mutex = ctypes.create_string_buffer(64)
+        libc.pthread_mutex_lock(mutex)
+        libc.pthread_mutex_lock(mutex)
+        print("the C call returned", flush=True)
+    elif mode == "swallow":  # the KeyboardInterrupt lost on its way (as inside a host callback): the run goes on
+        try:
+            while True:
+                time.sleep(0.01)
+        except KeyboardInterrupt:
+            pass
+        from flapjax.study import Study
+        return Study(kind="hover", title="stand-in", config=cfg, status="ok", summary={"x": 1.0}, headline="ok")
+    while True:  # "python", "ahead": busy in Python
+        time.sleep(0.01)
+
+hover.run = stand_in
+sys.exit(cli.main())
+'''
+
+
+@pytest.fixture
+def stand_in(tmp_path):
+    script = tmp_path / "stand_in.py"
+    script.write_text(STAND_IN)
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("FLAPJAX_", "PYTEST_"))}
+    env.update(JAX_PLATFORMS="cpu", FLAPJAX_NO_CACHE="1", MARK=str(tmp_path / "traced"))
+
+    def run(mode, *, signal_=None, timeout=120.0):
+        out = tmp_path / f"out-{mode}"
+        argv = [sys.executable, str(script), "hover", "--out", str(out), "--no-plots"]
+        e = dict(env, MODE=mode)
+        if signal_ is None:  # Ctrl-C typed on a terminal, 0.3 s after the stand-in started
+            seen = {}
+
+            def press(output, now):
+                if b"started" in output:
+                    seen.setdefault("t", now)
+                    return now - seen["t"] > 0.3
+                return False
+
+            r = run_on_a_terminal(argv, e, press=press, timeout=timeout)
+        else:  # a signal sent to the process, its output to pipes
+            p = subprocess.Popen(argv, env=e, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+            buf = b""
+            while b"started" not in buf:
+                line = p.stdout.readline()
+                assert line, buf
+                buf += line
+            time.sleep(0.3)
+            t = time.monotonic()
+            p.send_signal(signal_)
+            try:
+                rest, _ = p.communicate(timeout=timeout)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                rest, _ = p.communicate()
+            r = dict(code=p.returncode, output=buf + rest, to_exit=time.monotonic() - t)
+        r["out"] = out
+        return r
+
+    return run
+
+
+def _clean_130(r):
+    out = r["output"]
+    assert r["code"] == 130 and not r.get("killed"), r
+    assert not any(s in out for s in CRASH_SIGNS), out.decode(errors="replace")
+    assert out.count(b"interrupted") == 1, out
+    assert not (r["out"] / "summary.json").exists()
+
+
+def test_ctrl_c_while_the_main_thread_is_blocked_in_a_c_call(stand_in):
+    """The main thread never returns to Python (so Python's own handler never runs): the watchdog ends the
+    run. Before it, this run went on until killed."""
+    r = stand_in("blocked")
+    _clean_130(r)
+    print(f"blocked in C: exit {r['code']} {r['to_exit']:.2f} s after Ctrl-C")
+
+
+def test_sigterm_while_the_main_thread_is_blocked_in_a_c_call(stand_in):
+    r = stand_in("blocked", signal_=signal.SIGTERM)
+    _clean_130(r)
+
+
+def test_ctrl_c_while_python_runs_ends_through_keyboard_interrupt(stand_in):
+    r = stand_in("python")
+    _clean_130(r)
+
+
+def test_an_interrupt_that_is_swallowed_writes_no_summary(stand_in):
+    """The study swallows the KeyboardInterrupt and returns a result: it is not saved as a finished run."""
+    r = stand_in("swallow")
+    _clean_130(r)
+
+
+def test_ctrl_c_does_not_wait_for_a_program_compiling_in_the_background(stand_in, tmp_path):
+    """A ``wrapped.ahead`` program is traced in a thread (6 s of tracing here): the process ends without
+    waiting for it (the interpreter would join that thread at exit)."""
+    r = stand_in("ahead")
+    _clean_130(r)
+    time.sleep(0.5)
+    assert not (tmp_path / "traced").exists()
+
+
+def test_save_refuses_summary_after_an_interrupt(tmp_path):
+    """Study.save writes its other files but never summary.json once a signal has arrived."""
+    from flapjax import _interrupt
+    from flapjax.study import Study
+
+    s = Study(kind="hover", title="t", config=None, status="ok", summary={"x": 1.0}, headline="ok",
+              tables={"t.csv": {"a": [1.0, 2.0]}})
+    s.save(tmp_path / "before", plots=False)
+    assert (tmp_path / "before" / "summary.json").exists()
+    _interrupt._SIGNALLED.set()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            s.save(tmp_path / "after", plots=False)
+    finally:
+        _interrupt._SIGNALLED.clear()
+    assert (tmp_path / "after" / "t.csv").exists() and not (tmp_path / "after" / "summary.json").exists()
