@@ -81,7 +81,10 @@ class Study:
         summary["provenance"] = provenance(getattr(cfg, "values", cfg) or {}, config_file=getattr(cfg, "file", None),
                                            include_config=True)
         mark_nonfinite(summary, exempt=self.exempt)
-        write_json(out / "summary.json", summary)
+        from ._interrupt import finalising
+
+        with finalising():  # never after a Ctrl-C or SIGTERM (flapjax._interrupt): the folder would claim a finished run
+            write_json(out / "summary.json", summary)
         return out
 
 

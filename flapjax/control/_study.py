@@ -192,7 +192,7 @@ def run(config=None):
 
     from ..config import resolve
     from ..hover import NEUTRAL_STATES, neutral_directions, params_from_config, poincare_jacobians, state_scale
-    from ..progress import info, progress
+    from ..progress import info, stages
     from ..status import Status, count_status
     from ..study import Study, render_ahead
     from . import _closed_loop as CL
@@ -204,7 +204,8 @@ def run(config=None):
     p = params_from_config(cfg_obj)
     k, steps = int(cfg["limit_cycle"]["segments_per_interval"]), int(cfg["limit_cycle"]["steps"])
     oc, rc, bc = cfg["optimiser"], cfg["recovery"], cfg["basin"]
-    bar = progress(total=6, desc="control", unit="stage")
+    bar = stages("control", ("limit cycle and Poincare Jacobians", "LQR weights", "recovery", "loads",
+                             "Nelder-Mead baseline", "basin of attraction"))
     t_start = time.perf_counter()
 
     x_star, u_star, lc_source = limit_cycle(cfg_obj, p)

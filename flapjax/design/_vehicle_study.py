@@ -26,7 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import optimize as opt
-from ..progress import info, progress
+from ..progress import info, progress, stages
 from ..study import Study
 from ._config import sweep_is_active
 from ._results import starts_table
@@ -284,7 +284,8 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
     from ._vehicle_design import WEIGHT_GROUPS, _outputs_at, sequential_weights, weight_groups
 
     t_all = time.perf_counter()
-    bar = progress(total=6, desc="vehicle co-design", unit="stage")
+    bar = stages("vehicle co-design", ("base vehicle", "sequential baseline", "co-design", "derivative-free baseline",
+                                       "random starts", "sensitivity check"))
     built = build_vehicle_design(config, ahead=True)
     cfg, s, p, lc, limits, f0 = (built[k] for k in ("config", "settings", "params", "cycle", "limits", "frequency_hz"))
     c = cfg.values

@@ -50,7 +50,7 @@ def run(config=None) -> Study:
     import jax.numpy as jnp
 
     from ..config import resolve
-    from ..progress import debug, progress
+    from ..progress import debug, stages
     from ..status import Status
     from ._config import params_from_config, shape_guess
     from ._limit_cycle import find_limit_cycle, floquet
@@ -62,7 +62,7 @@ def run(config=None) -> Study:
     k, steps = int(lc_cfg["segments_per_interval"]), int(lc_cfg["steps"])
     shape0 = shape_guess(lc_cfg)
     fb = tuple(lc_cfg["fraction_bounds"])
-    bar = progress(total=4, desc="hover", unit="stage")
+    bar = stages("hover", ("limit cycle", "Floquet multipliers", "cycle means", "dense simulation"))
     t0 = time.perf_counter()
     lc = find_limit_cycle(p, shape0, objective=lc_cfg["objective"], k=k, steps=steps, bounds=(fb, fb),
                           max_steps=int(lc_cfg["max_iterations"]), outer_iters=int(lc_cfg["outer_iterations"]))

@@ -65,7 +65,7 @@ def run(config=None) -> Study:
     """
 
     from ..config import resolve
-    from ..progress import progress
+    from ..progress import stages
     from ..status import Status
     from ._config import vehicle_params_from_config
     from ._control import (RECOVERY_PERTURBATIONS, input_scale, vehicle_closed_loop, vehicle_lqr,
@@ -80,7 +80,7 @@ def run(config=None) -> Study:
     steps = int(wf["steps"])
     u0, T0, free = initial_waveform(p, c)
     vmax = float(mo["voltage_max"])
-    bar = progress(total=5, desc="vehicle", unit="stage")
+    bar = stages("vehicle", ("limit cycle", "Floquet multipliers", "LQR weights", "recovery", "trajectory"))
     t0 = time.perf_counter()
     lc = find_vehicle_limit_cycle(p, u0, T0, free=free, steps=steps, settle=int(wf["settle"]),
                                   rtol=c["limit_cycle"]["tolerance"], atol=c["limit_cycle"]["tolerance"],
