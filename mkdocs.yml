@@ -103,6 +103,7 @@ nav:
       - flapjax.linkage: api/linkage.md
       - flapjax.hover: api/hover.md
       - flapjax.vehicle: api/vehicle.md
+      - flapjax.orbit: api/orbit.md
       - flapjax.control: api/control.md
       - flapjax.design: api/design.md
       - flapjax.optimize: api/optimize.md

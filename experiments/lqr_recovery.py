@@ -92,7 +92,10 @@ def main():
             res["dare_vs_scipy_optimised"] = dare_err(wd.q, wd.r)
         print(f"{name:>10}: rho = {wd.spectral_radius:.5f}  top moduli {np.round(mods[:4], 5)}")
     res["sharpness_ablation"] = runs
-    step = lambda x, u: poincare_map(p, x, u, steps, k)  # noqa: E731
+    from flapjax import orbit
+    from flapjax.hover import HoverMap
+
+    hmap = HoverMap(p, steps, k, float(rc["segment_min"]), float(rc["segment_max"]))
     box = []
     for b in (0.5, 1.0, 2.0, 3.0, None):
         wd = design((oc["sharpness_start"], oc["sharpness_end"]), b)
@@ -103,10 +106,9 @@ def main():
             idx = C.PERTURBATIONS[name][0]
             x0 = np.array(x_star, float)
             x0[idx] += rc[name]
-            sim = C.closed_loop(step, x_star, u_star, K, P, x0, rc["wingbeats"], rc["segment_min"],
-                                rc["segment_max"])
-            met = C.recovery_metrics(sim, x_star, u_star, P, scale_r)
-            row[name] = dict(wingbeats_to_1pct=met["wingbeats_to_1pct"], saturated_beats=met["saturated_beats"],
+            sim = orbit.closed_loop(hmap, x_star, u_star, K @ P, x0[None], rc["wingbeats"])[0]
+            met = orbit.recovery_metrics(sim, x_star, scale_r, P=P)
+            row[name] = dict(status=met["status"], wingbeats_to_1pct=met["wingbeats_to_1pct"], saturated_beats=met["saturated_beats"],
                              max_period_change=met["max_period_change"])
         box.append(row)
         print(f"bound {row['bound']}: rho = {wd.spectral_radius:.4f}  max|K| = {row['max_abs_K_s_per_unit']:.3f}  "

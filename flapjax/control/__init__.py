@@ -3,7 +3,8 @@
 The chain: the hover limit cycle and its Poincare Jacobians (:mod:`flapjax.hover`) ->
 the reduced, scaled system (:func:`reduction`, :func:`scale_system`) -> the LQR-weight
 design problem on the optimisation core (:class:`LQRWeights`, DARE in :func:`dlqr`) ->
-the nonlinear closed loop (:func:`closed_loop`, :func:`basin`) -> the study
+the nonlinear closed loop on the hover map (:func:`flapjax.orbit.closed_loop`, :func:`flapjax.orbit.basin`
+with :class:`flapjax.hover.HoverMap`) -> the study
 (:func:`run`, ``flapjax control``).
 """
 
@@ -34,25 +35,12 @@ from ._weights import (
     weight_problem,
     weights_from_theta,
 )
-from ._closed_loop import (
-    PERTURBATIONS,
-    basin,
-    clip_controls,
-    closed_loop,
-    feedback,
-    hover_closed_loop,
-    linear_prediction_error,
-    random_directions,
-    recovery_metrics,
-    scaled_error,
-)
 from ._config import CONTROL_TABLES, KIND, control_schema, load_config
-from ._study import README_FILES, STATE_NAMES, U_NAMES, limit_cycle, run
+from ._study import PERTURBATIONS, README_FILES, STATE_NAMES, U_NAMES, limit_cycle, run
 
 __all__ = ["LQRResult", "dare", "dlqr", "riccati_residual", "stein_solve", "smooth_max", "smooth_spectral_radius",
            "spectral_radius", "INFEASIBLE_PENALTY", "UNBOUNDED_BOX", "LQRWeights", "WeightDesign", "design_weights",
            "lqr_gain", "lqr_objective", "reduce_system", "reduction", "scale_system", "unscale_gain",
-           "weight_baseline", "weight_options", "weight_problem", "weights_from_theta", "PERTURBATIONS", "basin",
-           "clip_controls", "closed_loop", "feedback", "hover_closed_loop", "linear_prediction_error", "random_directions",
-           "recovery_metrics", "scaled_error", "CONTROL_TABLES", "KIND", "control_schema", "load_config",
+           "weight_baseline", "weight_options", "weight_problem", "weights_from_theta", "PERTURBATIONS",
+           "CONTROL_TABLES", "KIND", "control_schema", "load_config",
            "README_FILES", "STATE_NAMES", "U_NAMES", "limit_cycle", "run"]

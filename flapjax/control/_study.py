@@ -11,12 +11,23 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["run", "limit_cycle", "README_FILES", "STATE_NAMES", "U_NAMES"]
+__all__ = ["run", "limit_cycle", "README_FILES", "STATE_NAMES", "U_NAMES", "PERTURBATIONS"]
 
 STATE_NAMES = ["x", "y", "z", "roll", "pitch", "yaw", "x_dot", "y_dot", "z_dot", "roll_dot", "pitch_dot", "yaw_dot"]
 """Names of the 12 body states (positions, angles, their rates)."""
 U_NAMES = ["t_R1", "t_R2", "t_R3", "t_R4", "t_L1", "t_L3"]
 """Names of the six time segments of the split-cycle control u (s)."""
+# name -> (state index, label); yaw, lateral, vertical and forward act on rates/velocities
+# because yaw, x, y, z positions are neutral (not regulated in the reduced state).
+PERTURBATIONS = {
+    "pitch": (4, "nose-down pitch angle (+pitch: Ry turns body x toward -z)"),
+    "roll": (3, "roll angle"),
+    "yaw_rate": (11, "yaw rate"),
+    "lateral_velocity": (7, "lateral velocity y_dot"),
+    "vertical_velocity": (8, "vertical velocity z_dot"),
+    "forward_velocity": (6, "forward velocity x_dot"),
+}
+"""Perturbation name -> (state index, label) of the recovery runs (yaw, x, y, z act on rates: their positions are neutral)."""
 
 README_FILES = {
     "summary.json": "spectral radius before/after, weights q, r and gain K, the standard design keys (problem, "
@@ -91,7 +102,7 @@ def _loads_over_beats(p, sim, steps):
     from ..hover import simulate_cycle
 
     U = np.asarray(sim["u"])
-    d = simulate_cycle(p, np.asarray(sim["x"][:-1]), U, points_per_interval=12, steps=steps)  # one batch
+    d = simulate_cycle(p, np.asarray(sim["y"][:-1]), U, points_per_interval=12, steps=steps)  # one batch
     t0 = np.concatenate([[0.0], np.cumsum(U[:, :4].sum(axis=1))[:-1]])
     ts, F, M = [t0[i] + np.asarray(d["t"][i]) for i in range(len(U))], np.asarray(d["force"]), np.asarray(d["moment"])
     W, S = float(p.weight), float(p.wing_length)
@@ -191,11 +202,11 @@ def run(config=None):
     import jax.numpy as jnp
 
     from ..config import resolve
-    from ..hover import NEUTRAL_STATES, neutral_directions, params_from_config, poincare_jacobians, state_scale
+    from .. import orbit
+    from ..hover import NEUTRAL_STATES, HoverMap, neutral_directions, params_from_config, poincare_jacobians, state_scale
     from ..progress import info, stages
     from ..status import Status, count_status
     from ..study import Study, render_ahead
-    from . import _closed_loop as CL
     from . import _weights as W
     from ._lqr import dlqr
 
@@ -247,43 +258,44 @@ def run(config=None):
         Acl = Ar - Br @ K
         eig1 = np.linalg.eigvals(Acl)
 
-        lo, hi = rc["segment_min"], rc["segment_max"]
+        hmap = HoverMap(p, steps, k, float(rc["segment_min"]), float(rc["segment_max"]))  # the segment limits
+        K_full = K @ P  # on the full state: u = u* - K P (x - x*)
 
         def basin_job():
             t0 = time.perf_counter()
-            D = CL.random_directions(bc["samples"], free, scale_r, seed=bc["seed"])
-            rows = CL.basin(p, x_star, u_star, K, P, scale_r, D, bc["sizes"], bc["wingbeats"], lo, hi,
-                            steps=steps, k=k, fraction=bc["tolerance"])
+            D = orbit.random_directions(bc["samples"], free, scale_r, 12, seed=bc["seed"])
+            rows = orbit.basin(hmap, x_star, u_star, K_full, scale_r, D, bc["sizes"], bc["wingbeats"], P=P,
+                               fraction=bc["tolerance"])
             return rows, time.perf_counter() - t0
 
         basin_future = pool.submit(basin_job) if bc["samples"] > 0 else None
         # every recovery run (and the small linear check) in one batched closed-loop program
-        names = list(CL.PERTURBATIONS)
+        names = list(PERTURBATIONS)
         X0 = np.repeat(np.asarray(x_star, dtype=float)[None], len(names) + 1, axis=0)
         for i, name in enumerate(names):
-            X0[i, CL.PERTURBATIONS[name][0]] += rc[name]
+            X0[i, PERTURBATIONS[name][0]] += rc[name]
         X0[-1, 4] += rc["linear_check_pitch"]
-        runs = CL.hover_closed_loop(p, x_star, u_star, K, P, X0, max(int(rc["wingbeats"]), 5), lo, hi, steps=steps, k=k)
+        runs = orbit.closed_loop(hmap, x_star, u_star, K_full, X0, max(int(rc["wingbeats"]), 5))
         recovery, errors, sims = [], {}, {}
         for i, name in enumerate(names):
-            idx = CL.PERTURBATIONS[name][0]
+            idx = PERTURBATIONS[name][0]
             sim = runs[i]
-            met = CL.recovery_metrics(sim, x_star, u_star, P, scale_r)
+            met = orbit.recovery_metrics(sim, x_star, scale_r, P=P)
             recovery.append(dict(perturbation=name, size=rc[name], state_index=idx,
                                  wingbeats_to_1pct=met["wingbeats_to_1pct"],
                                  max_period_change=met["max_period_change"], saturated=met["saturated"],
-                                 saturated_beats=met["saturated_beats"], status=Status(sim["status"]).name.lower()))
+                                 saturated_beats=met["saturated_beats"], status=met["status"]))
             errors[name] = met["errors"]
             sims[name] = sim
-        sim_s = {key: v[:6] if key == "x" else v[:5] for key, v in runs[-1].items() if key != "status"}
+        sim_s = {key: v[:6] if key == "y" else v[:5] for key, v in runs[-1].items() if key != "status"}
         sim_s["status"] = runs[-1]["status"]
-        lin = CL.linear_prediction_error(Acl, sim_s, x_star, P, scale_r, beats=5)
+        lin = orbit.linear_prediction_error(Acl, sim_s, x_star, scale_r, P=P, beats=5)
         lin.update(size=rc["linear_check_pitch"], saturated=bool(np.any(sim_s["saturated"])))
         bar.update(1)
 
         try:
             sp = sims["pitch"]
-            loads = _loads_over_beats(p, dict(x=sp["x"][:16], u=sp["u"][:15]), steps * k)  # first 15 beats
+            loads = _loads_over_beats(p, dict(y=sp["y"][:16], u=sp["u"][:15]), steps * k)  # first 15 beats
         except Exception as e:  # a figure must not fail the run
             info(f"control: loads plot skipped ({e})")
             loads = None

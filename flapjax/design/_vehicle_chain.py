@@ -86,10 +86,8 @@ class _Setup(eqx.Module):
 
     @property
     def fourbar(self) -> bool:
-        """Whether the base vehicle is crank-driven through a four-bar."""
-        from ..vehicle import FourBar
-
-        return isinstance(self.base.value.drive.transmission, FourBar)
+        """Whether the base vehicle is crank-driven through a four-bar (:attr:`flapjax.vehicle.VehicleParams.fourbar`)."""
+        return self.base.value.fourbar
 
     def vehicle(self, xp, fixed):
         """The vehicle at a design.
@@ -181,13 +179,13 @@ def _inputs(setup: _Setup, zeta, held):
     """The wingbeat's inputs w at zeta = (z [16] shooting unknowns of :func:`flapjax.vehicle.hover_solution`,
     xp [n], fixed [4]), the held control coordinates being ``held`` (the base's, ``setup.held``)."""
     from ..vehicle import controls_to_u
-    from ..vehicle._hover import _Shooting
+    from ..vehicle._hover import _shooting
 
     n = len(setup.physical)
     z, xp, fixed = zeta[:16], zeta[16:16 + n], zeta[16 + n:]
     p, T = setup.vehicle(xp, fixed)
     T = held[0] if T is None else T
-    y0, k = _Shooting(p, setup.steps, setup.free).unpack(z, held.at[0].set(T))
+    y0, k = _shooting(p, setup.steps, setup.free).start(z, held.at[0].set(T))
     u, T1 = controls_to_u(p, k)
     return jnp.concatenate([y0, u, jnp.stack([T1]), xp, fixed])
 
@@ -196,11 +194,11 @@ def _inputs(setup: _Setup, zeta, held):
 def _start(setup: _Setup, xp, fixed, y, u, T):
     """The shooting unknowns z [16] of the warm start (y, u, T) at the design (``setup``: a ``model``)."""
     from ..vehicle import u_to_controls
-    from ..vehicle._hover import _Shooting
+    from ..vehicle._hover import _shooting
 
     p, Tv = setup.vehicle(xp, fixed)
     T = Tv if "drive.frequency" in setup.physical else T
-    return _Shooting(p, setup.steps, setup.free).pack(y, u_to_controls(p, u, T))
+    return _shooting(p, setup.steps, setup.free).pack(y, u_to_controls(p, u, T))
 
 
 def _beat(setup: _Setup, w):
@@ -440,7 +438,7 @@ def _base_values(p, T) -> dict:
     """The physical variables of vehicle ``p`` at period ``T`` (all of :data:`PHYSICAL` that it has)."""
     base = {"spring.stiffness": float(p.drive.spring_N_m_rad[0]), "gear.ratio": float(p.drive.gear.ratio[0]),
             "wing.span": float(p.body.wing_length), "wing.chord": float(p.body.wing_chord), "drive.frequency": 1.0 / float(T)}
-    if p.waveform == "levels":
+    if p.fourbar:
         lk = p.drive.transmission.linkage
         base.update({f"fourbar.L{i}_L1": float(np.ravel(getattr(lk, f"L{i}") / lk.L1)[0]) for i in (2, 3, 4)})
     return base

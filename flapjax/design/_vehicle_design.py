@@ -292,7 +292,7 @@ def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple = tuple(
 
     physical = tuple(n for n in PHYSICAL if n in variables)
     y, u, T = (np.asarray(c, np.float64) for c in cycle)
-    fourbar = p.waveform == "levels"
+    fourbar = p.fourbar
     if not fourbar and any(n.startswith("fourbar.") for n in variables):
         raise ValueError("the link ratios are variables of the four-bar drive only")
     base = _base_values(p, T)

@@ -123,16 +123,16 @@ def newton_chord(fun, z0, newton_steps: int, chord_steps: int):
 
 def _design(setup, newton_steps, chord_steps, fixed, element):
     from ..vehicle import controls_to_u, peak_voltage, u_to_controls
-    from ..vehicle._hover import _Shooting
+    from ..vehicle._hover import _shooting
     from ._vehicle_chain import _at_cycle
 
     xp, y0, u0 = element
     p, T = setup.vehicle(xp, fixed)
-    prob = _Shooting(p, setup.steps, setup.free)
+    prob = _shooting(p, setup.steps, setup.free)
     k0 = u_to_controls(p, u0, T)
 
     z = newton_chord(lambda z_: prob.residual(z_, k0)[0], prob.pack(y0, k0), newton_steps, chord_steps)
-    y, k = prob.unpack(z, k0)
+    y, k = prob.start(z, k0)
     u, T1 = controls_to_u(p, k)
     c = _at_cycle(setup, p, y, u, T1, jnp.int32(Status.OK))
     out = dict(power_W=c["power"], voltage_peak_V=jnp.max(peak_voltage(p, u)),

@@ -6,8 +6,8 @@ and hovering limit cycles by multiple shooting with Floquet multipliers.
 
 Chain: config (:func:`load_config`) -> :class:`HoverParams` (:func:`params_from_config`) ->
 model (:func:`dynamics`) -> Poincare map (:func:`poincare_map`) -> limit cycle
-(:func:`find_limit_cycle`; the optimising objectives are a :class:`LimitCycleProblem` of
-:mod:`flapjax.optimize`) -> study (:func:`run` -> :class:`flapjax.study.Study`).
+(:func:`find_limit_cycle` on the periodic-orbit core :mod:`flapjax.orbit`, the body's wingbeat being a
+:class:`HoverMap`; the optimising objectives are a :class:`LimitCycleProblem` of :mod:`flapjax.optimize`) -> study (:func:`run` -> :class:`flapjax.study.Study`).
 """
 
 from ._kinematics import pitch_angle, period, piece_state, segment_times, subintervals, wing_kinematics
@@ -43,8 +43,9 @@ from ._poincare import (
     wingbeat_nodes,
     cycle_means,
 )
+from ..orbit import NEUTRAL_STATES, neutral_directions
+from ._map import HoverMap, clip_controls, shape_to_u, u_to_shape
 from ._limit_cycle import (
-    NEUTRAL_STATES,
     OBJECTIVES,
     SHAPE_NAMES,
     LimitCycle,
@@ -53,9 +54,6 @@ from ._limit_cycle import (
     floquet,
     limit_cycle_options,
     limit_cycle_problem,
-    neutral_directions,
-    shape_to_u,
-    u_to_shape,
 )
 from ._config import KIND, SCHEMA, check_config, load_config, params_from_config, shape_guess
 from ._study import run
@@ -70,6 +68,8 @@ __all__ = [
     # one wingbeat and the Poincare map (Sec. 4, eq. (4))
     "DEFAULT_STEPS", "I_MOTOR_WORK", "N_INTEGRALS", "evaluate", "flow", "poincare_jacobians", "poincare_map",
     "shooting_segments", "simulate_cycle", "state_scale", "wingbeat", "wingbeat_nodes", "cycle_means",
+    # the wingbeat map of the periodic-orbit core (flapjax.orbit)
+    "HoverMap", "clip_controls",
     # limit cycles and Floquet multipliers (Sec. 4)
     "NEUTRAL_STATES", "OBJECTIVES", "SHAPE_NAMES", "LimitCycle", "LimitCycleProblem", "find_limit_cycle", "floquet",
     "limit_cycle_options", "limit_cycle_problem", "neutral_directions", "shape_to_u", "u_to_shape",

@@ -32,105 +32,49 @@ import dataclasses
 import equinox as eqx
 import jax
 import jax.numpy as jnp
-import lineax as lx
 import numpy as np
-import optimistix as optx
 
 from ..compilation import program
 from ..optimize import AbstractProblem, Evaluation, SolverOptions, solve
+from ..orbit import Shooting, floquet_multipliers, newton, solve_shooting
 from ..status import Status
 from ._kinematics import period
+from ._map import HoverMap, shape_to_u, u_to_shape
 from ._model import HoverParams
-from ._poincare import (DEFAULT_STEPS, I_MOTOR_WORK, N_INTEGRALS, flow, poincare_jacobians, shooting_segments,
-                        state_scale, wingbeat_nodes)
+from ._poincare import DEFAULT_STEPS, I_MOTOR_WORK, N_INTEGRALS, flow, poincare_jacobians, state_scale, wingbeat_nodes
 
-__all__ = ["shape_to_u", "u_to_shape", "LimitCycle", "LimitCycleProblem", "find_limit_cycle", "floquet",
-           "limit_cycle_options", "limit_cycle_problem", "NEUTRAL_STATES", "SHAPE_NAMES", "OBJECTIVES", "neutral_directions"]
+__all__ = ["LimitCycle", "LimitCycleProblem", "find_limit_cycle", "floquet", "limit_cycle_options",
+           "limit_cycle_problem", "SHAPE_NAMES", "OBJECTIVES"]
 
 SHAPE_NAMES = ("T", "delta", "bd", "bu", "dbd", "dbu")
 """Names of the six shape parameters of the split-cycle control u (period, t_D/T, biases, differences)."""
-NEUTRAL_STATES = (0, 1, 2, 5)  # x, y, z, yaw
-"""Body states neutral under hover symmetries (x, y, z, yaw): Floquet multipliers 1 by construction."""
 OBJECTIVES = ("feasibility", "min_power", "min_frequency")
 """Limit-cycle objectives: a feasible cycle, minimum mean power, minimum flapping frequency."""
 
 
-def shape_to_u(s):
-    """Shape coordinates (T, delta, bd, bu, dbd, dbu) -> u = [t_R1, t_R2, t_R3, t_R4, t_L1, t_L3]."""
-    T, d, bd, bu, dbd, dbu = (s[i] for i in range(6))
-    bdR, bdL = bd + 0.5 * dbd, bd - 0.5 * dbd
-    buR, buL = bu + 0.5 * dbu, bu - 0.5 * dbu
-    tD, tU = T * d, T * (1 - d)
-    return jnp.stack([tD * bdR, tD * (1 - bdR), tU * buR, tU * (1 - buR), tD * bdL, tU * buL])
+def _shooting(p: HoverParams, k: int, steps: int, free) -> Shooting:
+    """The core's shooting system of the hover map with ``k`` segments per kinematic sub-interval."""
+    return Shooting(HoverMap(p, int(steps), int(k)), tuple(free))
 
 
-def u_to_shape(u):
-    """Inverse of :func:`shape_to_u`."""
-    tR1, tR2, tR3, tR4, tL1, tL3 = (u[i] for i in range(6))
-    tD, tU = tR1 + tR2, tR3 + tR4
-    T = tD + tU
-    bdR, bdL, buR, buL = tR1 / tD, tL1 / tD, tR3 / tU, tL3 / tU
-    return jnp.stack([T, tD / T, 0.5 * (bdR + bdL), 0.5 * (buR + buL), bdR - bdL, buR - buL])
+def _mean_power(prob: Shooting, z, s_fixed):
+    """Cycle-mean motor power [W] at the shooting solution z."""
+    m = prob.map
+    nodes, s = prob.unpack(z, s_fixed)
+    u = shape_to_u(s)
+    ta, tb, pc = m.segments(s)
+    y0 = jnp.concatenate([nodes, jnp.zeros((nodes.shape[0], N_INTEGRALS))], axis=1)
+    ends, _ = jax.vmap(lambda y, a, b, c: flow(m.p, y, a, b, c, u, steps=m.steps, integrals=True))(y0, ta, tb, pc)
+    return jnp.sum(ends[:, 12 + I_MOTOR_WORK]) / period(u)
 
 
-def _free_node_mask():
-    m = np.ones(12, bool)
-    m[list(NEUTRAL_STATES)] = False
-    return m
-
-
-class _Shooting(eqx.Module):
-    """The multiple-shooting system: unknowns z (scaled nodes and free shape coordinates), residuals."""
-
-    p: HoverParams
-    k: int = eqx.field(static=True)
-    steps: int = eqx.field(static=True)
-    free: tuple = eqx.field(static=True)
-
-    def unpack(self, z, s_fixed):
-        """z -> (nodes [M, 12] in SI, shape [6])."""
-        M = 6 * self.k
-        s = s_fixed
-        for i, j in enumerate(self.free):
-            s = s.at[j].set(z[12 * M - 4 + i])
-        u = shape_to_u(s)
-        sc = state_scale(self.p, u)
-        node0 = jnp.zeros(12).at[jnp.asarray(np.flatnonzero(_free_node_mask()))].set(z[:8])
-        rest = z[8:12 * M - 4].reshape(M - 1, 12)
-        nodes = jnp.concatenate([node0[None], rest]) * sc
-        return nodes, s
-
-    def pack(self, nodes, s):
-        u = shape_to_u(s)
-        sc = state_scale(self.p, u)
-        n = nodes / sc
-        return jnp.concatenate([n[0][_free_node_mask()], n[1:].reshape(-1), s[jnp.asarray(self.free)]])
-
-    def residual(self, z, s_fixed):
-        nodes, s = self.unpack(z, s_fixed)
-        u = shape_to_u(s)
-        ta, tb, pc = shooting_segments(u, self.k)
-        ends, st = jax.vmap(lambda y, a, b, c: flow(self.p, y, a, b, c, u, steps=self.steps))(nodes, ta, tb, pc)
-        target = jnp.concatenate([nodes[1:], nodes[:1]])
-        r = (ends - target) / state_scale(self.p, u)
-        return r.reshape(-1), jnp.max(st)
-
-    def mean_power(self, z, s_fixed):
-        nodes, s = self.unpack(z, s_fixed)
-        u = shape_to_u(s)
-        ta, tb, pc = shooting_segments(u, self.k)
-        y0 = jnp.concatenate([nodes, jnp.zeros((nodes.shape[0], N_INTEGRALS))], axis=1)
-        ends, _ = jax.vmap(lambda y, a, b, c: flow(self.p, y, a, b, c, u, steps=self.steps, integrals=True))(
-            y0, ta, tb, pc)
-        return jnp.sum(ends[:, 12 + I_MOTOR_WORK]) / period(u)
-
-    def objective(self, z, s_fixed, which: str):
-        """The limit-cycle objective at the solution z: mean motor power [W], 1/T [Hz], or 0 (feasibility)."""
-        if which == "min_power":
-            return self.mean_power(z, s_fixed)
-        if which == "min_frequency":
-            return 1.0 / self.unpack(z, s_fixed)[1][0]
-        return jnp.zeros(())
+def _objective_value(prob: Shooting, z, s_fixed, which: str):
+    """The limit-cycle objective at the solution z: mean motor power [W], 1/T [Hz], or 0 (feasibility)."""
+    if which == "min_power":
+        return _mean_power(prob, z, s_fixed)
+    if which == "min_frequency":
+        return 1.0 / prob.unpack(z, s_fixed)[1][0]
+    return jnp.zeros(())
 
 
 @dataclasses.dataclass
@@ -166,26 +110,14 @@ class LimitCycle:
     optimization: dict | None = None
 
 
-def _newton(prob: _Shooting, z0, s_fixed, rtol, atol, max_steps):
-    """Multiple-shooting Newton solve (traceable): (z, converged, steps, integrator status)."""
-    fn = lambda z, a: prob.residual(z, a)[0]  # noqa: E731
-    sol = optx.root_find(fn, optx.Newton(rtol=rtol, atol=atol, linear_solver=lx.LU()), z0, args=s_fixed,
-                         max_steps=max_steps, throw=False, adjoint=optx.ImplicitAdjoint())
-    ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(sol.value))
-    return sol.value, ok, sol.stats["num_steps"], prob.residual(sol.value, s_fixed)[1]
-
-
-_solve = program(_newton)
-
-
 @program
-def _pack(prob: _Shooting, nodes, s):
-    """:meth:`_Shooting.pack` as one program (host glue, not op-by-op)."""
+def _pack(prob: Shooting, nodes, s):
+    """:meth:`Shooting.pack` as one program (host glue, not op-by-op)."""
     return prob.pack(nodes, s)
 
 
 @program
-def _unpack(prob: _Shooting, z, s):
+def _unpack(prob: Shooting, z, s):
     """Nodes, full shape and controls u of a solution z, as one program."""
     nodes, s_full = prob.unpack(z, s)
     return nodes, s_full, shape_to_u(s_full)
@@ -238,12 +170,14 @@ class LimitCycleProblem(AbstractProblem):
 
     def solution(self, x):
         """(z, converged, Newton steps, integrator status) at the held coordinates x."""
-        return _newton(_Shooting(self.params, self.k, self.steps, self.free), self.z0, self.full_shape(x), *self.newton)
+        z, ok, nit, _, st = newton(_shooting(self.params, self.k, self.steps, self.free), self.z0, self.full_shape(x),
+                                   *self.newton)
+        return z, ok, nit, st
 
     def value(self, x):
         """(objective, status) at the held coordinates x: one full shooting solve."""
         z, ok, _, st = self.solution(x)
-        f = _Shooting(self.params, self.k, self.steps, self.free).objective(z, self.full_shape(x), self.which)
+        f = _objective_value(_shooting(self.params, self.k, self.steps, self.free), z, self.full_shape(x), self.which)
         return f, jnp.where(ok, st, jnp.int32(Status.NOT_CONVERGED)).astype(jnp.int32)
 
     def evaluate(self, x) -> Evaluation:
@@ -309,11 +243,11 @@ def limit_cycle_problem(p: HoverParams, shape0, *, objective: str = "min_power",
         raise ValueError(f"unknown objective {objective!r}")
     free = tuple(int(i) for i in free)
     held = tuple(i for i in range(6) if i not in free)
-    prob = _Shooting(p, int(k), int(steps), free)
+    prob = _shooting(p, k, steps, free)
     s = jnp.asarray(shape0, dtype=jnp.float64)
     _, _, nodes, _ = wingbeat_nodes(p, jnp.zeros(12), shape_to_u(s), steps, k)
     newton = (float(rtol), float(atol), int(max_steps))
-    z, ok, nit, _ = _solve(prob, _pack(prob, nodes, s), s, *newton)
+    z, ok, nit, _, _ = solve_shooting(prob, _pack(prob, nodes, s), s, *newton)
     lp = LimitCycleProblem(params=p, shape0=s, z0=z, lower=jnp.asarray([b[0] for b in bounds], jnp.float64),
                            upper=jnp.asarray([b[1] for b in bounds], jnp.float64), k=int(k), steps=int(steps),
                            free=free, which=objective, held=held, newton=newton)
@@ -343,7 +277,7 @@ def find_limit_cycle(p: HoverParams, shape0, *, objective: str = "feasibility", 
         raise ValueError(f"unknown objective {objective!r}")
     lp, ok, iters = limit_cycle_problem(p, shape0, objective=objective, k=k, steps=steps, free=free, bounds=bounds,
                                         rtol=rtol, atol=atol, max_steps=max_steps)
-    prob = _Shooting(p, lp.k, lp.steps, lp.free)
+    prob = _shooting(p, lp.k, lp.steps, lp.free)
     z, s = lp.z0, lp.shape0
     value, report = (0.0 if objective == "feasibility" else float("nan")), None
     if objective != "feasibility" and ok:
@@ -351,7 +285,7 @@ def find_limit_cycle(p: HoverParams, shape0, *, objective: str = "feasibility", 
         report = res.summary()
         if res.status == "ok":
             s = lp.full_shape(jnp.asarray(res.x))
-            z, ok, nit, _ = _solve(prob, z, s, *lp.newton)
+            z, ok, nit, _, _ = solve_shooting(prob, z, s, *lp.newton)
             ok, iters = bool(ok), iters + int(nit)
         value = float(res.objective) if res.status == "ok" else float("nan")
     nodes, s_full, u = _unpack(prob, z, s)
@@ -366,19 +300,6 @@ def find_limit_cycle(p: HoverParams, shape0, *, objective: str = "feasibility", 
                       max(shoot, per), int(status), iters, objective, value, report)
 
 
-def neutral_directions(x_star):
-    """Generators of the hover symmetries at x*: translations in x, y, z and yaw about the global z axis.
-
-    Returns:
-        [4, 12] unit-free directions; each is an eigenvector of dP/dx with multiplier 1.
-    """
-    x = np.asarray(x_star)
-    V = np.zeros((4, 12))
-    V[0, 0] = V[1, 1] = V[2, 2] = 1.0
-    V[3, [0, 1, 5, 6, 7]] = [-x[1], x[0], 1.0, -x[7], x[6]]
-    return V
-
-
 def floquet(p: HoverParams, x_star, u_star, *, steps: int = DEFAULT_STEPS, k: int = 1):
     """Floquet multipliers: eigenvalues of the monodromy matrix dP/dx at (x*, u*).
 
@@ -389,15 +310,7 @@ def floquet(p: HoverParams, x_star, u_star, *, steps: int = DEFAULT_STEPS, k: in
         dict: ``multipliers`` [12] complex, by decreasing modulus; ``neutral`` [12]
         bool, the four multipliers nearest 1 that belong to the neutral coordinates
         (x, y, z, yaw); ``neutral_residual``: max |A v - v| over the four symmetry
-        generators v of :func:`neutral_directions`; ``A``, ``B``: dP/dx, dP/du.
+        generators v of :func:`flapjax.orbit.neutral_directions`; ``A``, ``B``: dP/dx, dP/du.
     """
     _, A, B, _ = poincare_jacobians(p, x_star, u_star, steps, k)
-    A = np.asarray(A)
-    lam = np.linalg.eigvals(A)
-    order = np.argsort(-np.abs(lam), kind="stable")
-    lam = lam[order]
-    neutral = np.zeros(12, bool)
-    neutral[np.argsort(np.abs(lam - 1.0), kind="stable")[:4]] = True
-    V = neutral_directions(x_star)
-    res = float(np.max(np.abs(V @ A.T - V)))
-    return dict(multipliers=lam, neutral=neutral, neutral_residual=res, A=A, B=np.asarray(B))
+    return dict(floquet_multipliers(A, x_star), B=np.asarray(B))

@@ -36,12 +36,12 @@ from ._model import (
 )
 from ._waveform import input_names, split_cosine, voltage, voltage_cosine, voltage_levels
 from ._wingbeat import DEFAULT_STEPS, INTEGRALS, cycle, trajectory, vehicle_map, wingbeat
-from ._hover import (CONTROL_NAMES, FREE_DEFAULT, LEVEL_CONTROL_NAMES, NEUTRAL_STATES, VehicleLimitCycle,
-                     controls_to_u, crank_shift, find_vehicle_limit_cycle, limit_cycle_guess, neutral_directions,
-                     peak_voltage, state_scale, u_to_controls, vehicle_floquet, vehicle_jacobians, hover_solution,
-                     hover_power)
-from ._control import (RECOVERY_PERTURBATIONS, clip_inputs, input_scale, stabilizability, vehicle_closed_loop,
-                       vehicle_lqr, vehicle_recovery_metrics)
+from ..orbit import NEUTRAL_STATES, neutral_directions
+from ._map import SIGMA_RANGE, VehicleMap, clip_inputs, controls_to_u, crank_shift, state_scale, u_to_controls
+from ._hover import (CONTROL_NAMES, FREE_DEFAULT, LEVEL_CONTROL_NAMES, VehicleLimitCycle, find_vehicle_limit_cycle,
+                     limit_cycle_guess, peak_voltage, vehicle_floquet, vehicle_jacobians, hover_solution, hover_power)
+from ._control import (RECOVERY_PERTURBATIONS, input_scale, stabilizability, vehicle_closed_loop, vehicle_lqr,
+                       vehicle_recovery_metrics)
 from ._config import KIND, load_config, vehicle_params_from_config
 from ._study import README_FILES, STATE_NAMES, initial_waveform, run
 from ._mjcf import to_mjcf
@@ -56,6 +56,8 @@ __all__ = [
     "split_cosine", "voltage_cosine", "voltage_levels", "voltage", "input_names",
     # one wingbeat
     "INTEGRALS", "DEFAULT_STEPS", "wingbeat", "cycle", "vehicle_map", "trajectory",
+    # the wingbeat map of the periodic-orbit core (flapjax.orbit)
+    "VehicleMap", "SIGMA_RANGE",
     # hover
     "CONTROL_NAMES", "LEVEL_CONTROL_NAMES", "NEUTRAL_STATES", "FREE_DEFAULT", "controls_to_u", "u_to_controls",
     "state_scale", "neutral_directions", "crank_shift", "peak_voltage", "VehicleLimitCycle",

@@ -18,25 +18,23 @@ controller's period change (``max_period_change`` in the recoveries). On the fou
 crank's phase against the waveform and the lift directly, which the voltage levels do only through
 the crank's speed.
 
-The nonlinear closed loop (:func:`vehicle_closed_loop`) is a ``lax.scan`` over the wingbeats,
-vmapped over the initial states, with the inputs clipped to the motor's voltage limit
-(:func:`clip_inputs`).
+The nonlinear closed loop (:func:`vehicle_closed_loop`) is the periodic-orbit core's
+(:func:`flapjax.orbit.closed_loop`) on the :class:`VehicleMap`, with the inputs clipped to the motor's
+voltage limit (:func:`clip_inputs`).
 """
 
 from __future__ import annotations
 
-import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..compilation import program
-from ..status import Status, cut_runs
-from ._hover import crank_shift, state_scale
+from ..orbit import closed_loop, recovery_metrics
+from ..status import Status
+from ._map import VehicleMap
 from ._model import VehicleParams
-from ._wingbeat import wingbeat
 
-__all__ = ["RECOVERY_PERTURBATIONS", "input_scale", "clip_inputs", "stabilizability", "vehicle_lqr",
-           "vehicle_closed_loop", "vehicle_recovery_metrics"]
+__all__ = ["RECOVERY_PERTURBATIONS", "input_scale", "stabilizability", "vehicle_lqr", "vehicle_closed_loop",
+           "vehicle_recovery_metrics"]
 
 RECOVERY_PERTURBATIONS = {
     "pitch": (4, "nose-down pitch angle (+pitch turns body x toward -z)"),
@@ -45,9 +43,6 @@ RECOVERY_PERTURBATIONS = {
 }
 """Perturbation name -> (state index, label) of the vehicle's recovery runs."""
 
-SIGMA_RANGE = (0.2, 0.8)
-"""Split-cycle limits of the closed loop."""
-
 
 def input_scale(p: VehicleParams, period=None):
     """Scale of the inputs in the LQR weights: 1 V for amplitudes, biases and levels, 0.05 for sigma, and,
@@ -55,30 +50,6 @@ def input_scale(p: VehicleParams, period=None):
     per_motor = p.n_inputs // 2
     su = ([1.0] * (per_motor - 1) + [0.05]) * 2
     return np.array(su + ([0.05 * float(period)] if period is not None else []))
-
-
-def clip_inputs(p: VehicleParams, u, voltage_max):
-    """Keep the waveform within the voltage limit and sigma within :data:`SIGMA_RANGE`.
-
-    cosine: |bias| <= V_max, 0 <= A <= V_max - |bias| (so |V| <= V_max), attitude first: where an
-    amplitude is over its limit, both are lowered by the excess (the difference dA, the roll input, is
-    kept; lift gives way), then each is clipped; levels: every |level| <= V_max.
-
-    Returns:
-        (u clipped [p.n_inputs], saturated: whether any limit was active).
-    """
-    u = jnp.reshape(jnp.asarray(u, jnp.float64), (2, -1))
-    vm = jnp.asarray(voltage_max, jnp.float64)
-    sig = jnp.clip(u[:, -1], *SIGMA_RANGE)
-    if p.waveform == "cosine":
-        b = jnp.clip(u[:, 1], -vm, vm)
-        # attitude first: lower both amplitudes together (keeping dA, the roll input) before clipping each
-        over = jnp.maximum(jnp.max(u[:, 0] - (vm - jnp.abs(b))), 0.0)
-        a = jnp.clip(u[:, 0] - over, 0.0, vm - jnp.abs(b))
-        c = jnp.stack([a, b, sig], axis=1)
-    else:
-        c = jnp.concatenate([jnp.clip(u[:, :-1], -vm, vm), sig[:, None]], axis=1)
-    return c.reshape(-1), jnp.any(jnp.abs(c - u) > 1e-12)
 
 
 def stabilizability(A, B, tol: float = 1e-7) -> dict:
@@ -143,37 +114,10 @@ def vehicle_lqr(A, B, sx, su, *, design: bool = True, starts: int = 4, steps: in
                 r=np.asarray(r), status=status, stabilizability=stab)
 
 
-@program
-def _scan(p, y_star, u_star, T, K, Y0, n_beats: int, voltage_max, period_change_max, steps: int):
-    shift = crank_shift(p)
-    m = u_star.shape[0]
-    K_u, K_T = K[:m], (K[m] if K.shape[0] > m else jnp.zeros(K.shape[1]))
-
-    def one(y0):
-        def beat(carry, _):
-            y, st = carry
-            ur = u_star - K_u @ (y - y_star)
-            u, sat = clip_inputs(p, ur, voltage_max)
-            Tr = T - K_T @ (y - y_star)
-            Tk = jnp.clip(Tr, T * (1.0 - period_change_max), T * (1.0 + period_change_max))
-            sat = sat | (jnp.abs(Tk - Tr) > 1e-15 * T)
-            y1, _, s = wingbeat(p, y, u, Tk, steps=steps)
-            y1 = y1 - shift
-            s = jnp.where(jnp.all(jnp.isfinite(y1)), s, jnp.int32(Status.UNSTABLE))
-            live = st == Status.OK
-            y2 = jnp.where(live, y1, y)
-            st1 = jnp.where(live, jnp.maximum(st, s), st).astype(jnp.int32)
-            return (y2, st1), (y2, u, Tk / T - 1.0, sat, st1)
-
-        _, (ys, us, dTs, sats, sts) = jax.lax.scan(beat, (y0, jnp.int32(Status.OK)), None, length=n_beats)
-        return jnp.concatenate([y0[None], ys]), us, dTs, sats, sts
-
-    return jax.vmap(one)(Y0)
-
-
 def vehicle_closed_loop(p: VehicleParams, y_star, u_star, T, K, Y0, n_beats: int, voltage_max: float, *,
                         steps: int, period_change_max: float = 0.2) -> list[dict]:
-    """The nonlinear per-wingbeat closed loop from a batch of initial states, in one program.
+    """The nonlinear per-wingbeat closed loop from a batch of initial states, in one program
+    (:func:`flapjax.orbit.closed_loop` on the :class:`VehicleMap`).
 
     Arguments:
         K: the gain [m, 16] on the m waveform inputs, or [m + 1, 16] whose last row moves the waveform's
@@ -186,33 +130,29 @@ def vehicle_closed_loop(p: VehicleParams, y_star, u_star, T, K, Y0, n_beats: int
         at its first failed wingbeat).
     """
     f = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
-    out = _scan(p, f(y_star), f(u_star), f(T), f(K), f(Y0), int(n_beats), f(voltage_max), f(period_change_max),
-                int(steps))
-    ys, us, dTs, sats, sts = (np.asarray(a) for a in out)
-    return cut_runs(sts, {"y": ys}, {"u": us, "period_change": dTs, "saturated": sats.astype(bool)}, int(n_beats))
+    K = np.asarray(K, float)
+    m = len(u_star)
+    if K.shape[0] == m:
+        K = np.vstack([K, np.zeros((1, K.shape[1]))])  # the period held
+    vmap_ = VehicleMap(p, int(steps), f(voltage_max), f(period_change_max))
+    runs = closed_loop(vmap_, y_star, np.append(np.asarray(u_star, float), float(T)), K, Y0, n_beats)
+    for r in runs:
+        r["u"], r["u_raw"] = r["u"][:, :m], r["u_raw"][:, :m]
+    return runs
 
 
 def vehicle_recovery_metrics(run: dict, y_star, u_star, sx, su, *, fraction: float = 0.01) -> dict:
-    """Recovery of one closed-loop run, in the form of ``flapjax control``'s recoveries.
-
-    The error is the scaled full-state norm |(y_k - y*) / sx| (positions and heading included).
+    """Recovery of one closed-loop run: :func:`flapjax.orbit.recovery_metrics` on the scaled full state
+    |(y_k - y*) / sx| (positions and heading included), with the input excursions.
 
     Returns:
-        dict ``wingbeats_to_1pct`` (beats until the error stays below ``fraction`` of the initial;
-        None if not within the run), ``max_period_change`` (max |T_k / T - 1|; 0 where the period is held),
-        ``max_input_change`` (max |u_k - u*| / su), ``max_voltage_change_V``, ``saturated``,
-        ``saturated_beats``, ``final_error`` (relative), ``errors`` [N+1].
+        the core's dict (``status``, ``wingbeats_to_1pct``, ``max_period_change``, ``saturated``,
+        ``saturated_beats``, ``final_error``, ``errors``) and ``max_input_change`` (max |u_k - u*| / su),
+        ``max_voltage_change_V``.
     """
-    d = (np.asarray(run["y"]) - np.asarray(y_star)) / np.asarray(sx)
-    e = np.linalg.norm(d, axis=1)
-    rel = e / e[0]
-    above = np.flatnonzero(rel >= fraction)
-    k = int(above[-1] + 1) if above.size else 0
-    reached = k < len(rel) and run["status"] == Status.OK
+    met = recovery_metrics(run, y_star, sx, fraction=fraction)
     du = np.asarray(run["u"]) - np.asarray(u_star)[None]
     volt = np.abs(du.reshape(du.shape[0], 2, -1)[:, :, :-1]) if du.size else np.zeros(1)  # all but sigma
-    dT = np.asarray(run.get("period_change", np.zeros(0)))
-    return dict(wingbeats_to_1pct=k if reached else None, max_period_change=float(np.max(np.abs(dT))) if dT.size else 0.0,
-                max_input_change=float(np.max(np.abs(du) / np.asarray(su))) if du.size else 0.0,
-                max_voltage_change_V=float(np.max(volt)), saturated=bool(np.any(run["saturated"])),
-                saturated_beats=int(np.sum(run["saturated"])), final_error=float(rel[-1]), errors=rel)
+    met.update(max_input_change=float(np.max(np.abs(du) / np.asarray(su))) if du.size else 0.0,
+               max_voltage_change_V=float(np.max(volt)))
+    return met

@@ -22,10 +22,11 @@ waveform parameter, u_L = mean - d / 2, u_R = mean + d / 2 (:func:`controls_to_u
 
 Equations: the 16 residuals (y(T) - y(0) - 2 pi e_s [four-bar]) / scale (:func:`state_scale`),
 single shooting over one period (the body's unstable multipliers are moderate, ~|lambda| < 10
-per period, so single shooting is well posed). Square: 12 + len(free) must be 16.
+per period, so single shooting is well posed): the periodic-orbit core's :class:`flapjax.orbit.Shooting`
+of the :class:`VehicleMap`. Square: 12 + len(free) must be 16.
 
-Solver: Newton steps (LU) globalised by a backtracking Armijo line search on 0.5 |r|^2
-(``optimistix.least_squares`` with :class:`_LineSearchNewton`), then a plain Newton
+Solver (:func:`flapjax.orbit.newton`): Newton steps (LU) globalised by a backtracking Armijo line search on
+0.5 |r|^2 (``optimistix.least_squares`` with :class:`flapjax.orbit.LineSearchNewton`), then a plain Newton
 ``optimistix.root_find`` from its result (one step when converged) whose implicit-function-theorem
 adjoint (``ImplicitAdjoint``) carries the derivative: never an unrolled loop. The line search is what
 the four-bar needs: the two cranks' differential phase against the waveform is only weakly locked
@@ -42,21 +43,20 @@ from __future__ import annotations
 
 import dataclasses
 
-import equinox as eqx
 import jax
 import jax.numpy as jnp
-import lineax as lx
 import numpy as np
-import optimistix as optx
 
 from ..compilation import FAST_COMPILE, program
+from ..orbit import NEUTRAL_STATES, Shooting, floquet_multipliers, newton, solve_shooting
 from ..status import Status
+from ._map import VehicleMap, controls_to_u, crank_shift, state_scale, u_to_controls
 from ._model import VehicleParams
 from ._wingbeat import wingbeat
 
-__all__ = ["CONTROL_NAMES", "LEVEL_CONTROL_NAMES", "NEUTRAL_STATES", "FREE_DEFAULT", "controls_to_u",
-           "u_to_controls", "state_scale", "neutral_directions", "VehicleLimitCycle", "limit_cycle_guess", "find_vehicle_limit_cycle",
-           "vehicle_jacobians", "vehicle_floquet", "crank_shift", "peak_voltage", "hover_solution", "hover_power"]
+__all__ = ["CONTROL_NAMES", "LEVEL_CONTROL_NAMES", "FREE_DEFAULT", "VehicleLimitCycle", "limit_cycle_guess",
+           "find_vehicle_limit_cycle", "vehicle_jacobians", "vehicle_floquet", "peak_voltage", "hover_solution",
+           "hover_power"]
 
 CONTROL_NAMES = ("T", "A", "bias", "sigma", "dA", "dbias", "dsigma")
 """The seven control coordinates of the cosine waveform: period [s], mean amplitude, bias [V], split-cycle,
@@ -64,54 +64,13 @@ and their right-minus-left differences."""
 LEVEL_CONTROL_NAMES = ("T", "V_mean", "V_split", "sigma", "dV_mean", "dV_split", "dsigma")
 """The seven control coordinates of the levels waveform: period, mean level (V_d + V_u) / 2, split V_d - V_u,
 split-cycle sigma, and their right-minus-left differences."""
-NEUTRAL_STATES = (0, 1, 2, 5)
-"""x, y, z, yaw: neutral under the hover symmetries (fixed to 0 at t = 0 in the limit-cycle solve)."""
 FREE_DEFAULT = {"cosine": (1, 2, 4, 6), "cosine_free_T": (0, 2, 4, 6), "levels": (0, 1, 4, 6)}
 """Default free control coordinates (indices into :data:`CONTROL_NAMES`)."""
 
-_FREE_STATES = np.array([i for i in range(16) if i not in NEUTRAL_STATES])
 
-
-def controls_to_u(p: VehicleParams, k):
-    """Control coordinates k = (T, c [6]) -> (u [p.n_inputs] = [left, right] of :mod:`._waveform`, T).
-
-    levels: (V_m, V_s, sigma) -> V_d = V_m + V_s / 2 on each of the downstroke's level_count / 2 levels,
-    V_u = V_m - V_s / 2 on the upstroke's.
-    """
-    T, c = k[0], k[1:7]
-    mean, d = c[:3], c[3:6]
-    L, R = mean - 0.5 * d, mean + 0.5 * d
-    if p.waveform == "levels":
-        h = p.level_count // 2
-        L, R = (jnp.concatenate([jnp.full(h, m[0] + 0.5 * m[1]), jnp.full(h, m[0] - 0.5 * m[1]), m[2:3]])
-                for m in (L, R))
-    return jnp.concatenate([L, R]), T
-
-
-def u_to_controls(p: VehicleParams, u, T):
-    """Inverse of :func:`controls_to_u` (levels: V_d, V_u the means of each half's levels): (u, T) -> k [7]."""
-    u = jnp.reshape(jnp.asarray(u, jnp.float64), (2, -1))
-    if p.waveform == "levels":
-        h = p.level_count // 2
-        vd, vu = jnp.mean(u[:, :h], axis=1), jnp.mean(u[:, h:2 * h], axis=1)
-        u = jnp.stack([0.5 * (vd + vu), vd - vu, u[:, -1]], axis=1)
-    mean, d = 0.5 * (u[0] + u[1]), u[1] - u[0]
-    return jnp.concatenate([jnp.atleast_1d(jnp.asarray(T, jnp.float64)), mean, d])
-
-
-def crank_shift(p: VehicleParams):
-    """The shift of the state over one period: 2 pi on s_L, s_R for the four-bar (crank), else 0 [16]."""
-    from ._drive import FourBar
-
-    turn = 2 * jnp.pi if isinstance(p.drive.transmission, FourBar) else 0.0
-    return jnp.zeros(p.n_states).at[6:8].set(turn)
-
-
-def state_scale(p: VehicleParams, T):
-    """Scale of the 16 states: wing length for positions, 1 rad for angles and drive angles, / T for rates."""
-    S = p.body.wing_length
-    base = jnp.stack([S, S, S, 1.0, 1.0, 1.0, 1.0, 1.0])
-    return jnp.concatenate([base, base / T])
+def _shooting(p: VehicleParams, steps: int, free) -> Shooting:
+    """The core's single-shooting system of the vehicle map (module docstring)."""
+    return Shooting(VehicleMap(p, int(steps)), tuple(free))
 
 
 def peak_voltage(p: VehicleParams, u):
@@ -120,75 +79,6 @@ def peak_voltage(p: VehicleParams, u):
     if p.waveform == "cosine":
         return jnp.abs(u[:, 1]) + jnp.abs(u[:, 0])
     return jnp.max(jnp.abs(u[:, :-1]), axis=1)
-
-
-def neutral_directions(y_star):
-    """Generators of the hover symmetries at y*: translations in x, y, z and yaw about the global z axis.
-
-    Returns:
-        [4, 16]; each is an eigenvector of dP/dy with multiplier 1.
-    """
-    y = np.asarray(y_star)
-    V = np.zeros((4, y.shape[0]))
-    V[0, 0] = V[1, 1] = V[2, 2] = 1.0
-    V[3, [0, 1, 5, 8, 9]] = [-y[1], y[0], 1.0, -y[9], y[8]]
-    return V
-
-
-class _Shooting(eqx.Module):
-    p: VehicleParams
-    steps: int = eqx.field(static=True)
-    free: tuple = eqx.field(static=True)
-
-    def unpack(self, z, k_fixed):
-        k = k_fixed.at[jnp.asarray(self.free)].set(z[12:])
-        y0 = jnp.zeros(16).at[jnp.asarray(_FREE_STATES)].set(z[:12]) * state_scale(self.p, k[0])
-        return y0, k
-
-    def pack(self, y0, k):
-        return jnp.concatenate([(y0 / state_scale(self.p, k[0]))[_FREE_STATES], k[jnp.asarray(self.free)]])
-
-    def residual(self, z, k_fixed):
-        y0, k = self.unpack(z, k_fixed)
-        u, T = controls_to_u(self.p, k)
-        y1, _, st = wingbeat(self.p, y0, u, T, steps=self.steps)
-        return (y1 - y0 - crank_shift(self.p)) / state_scale(self.p, T), st
-
-
-class _LineSearchNewton(optx.AbstractGaussNewton):
-    """Newton (the Gauss-Newton step of a square system, LU) with a backtracking Armijo line search on
-    0.5 |r|^2: the globalisation the four-bar needs (module docstring, "Solver")."""
-
-    rtol: float
-    atol: float
-    norm: object = optx.max_norm
-    descent: optx.NewtonDescent = optx.NewtonDescent(linear_solver=lx.LU())
-    search: optx.BacktrackingArmijo = optx.BacktrackingArmijo(decrease_factor=0.5, slope=1e-4)
-    verbose: object = eqx.field(static=True, default=lambda *a, **k: None)
-
-
-def _newton(prob: _Shooting, z0, k_fixed, rtol, atol, max_steps, line_search=True):
-    fn = lambda z, a: prob.residual(z, a)[0]  # noqa: E731
-    z1 = jax.lax.stop_gradient(z0)
-    steps = 0
-    if line_search:
-        frozen = jax.tree.map(jax.lax.stop_gradient, prob)  # the parameters too: no tangent enters the first phase
-        fn_ls = lambda z, a: frozen.residual(z, a)[0]  # noqa: E731
-        # globalised phase: line-search Newton, no derivative through its iterations (stop_gradient) ...
-        ls = optx.least_squares(fn_ls, _LineSearchNewton(rtol=rtol, atol=atol), z1,
-                                args=jax.lax.stop_gradient(k_fixed), max_steps=4 * max_steps, throw=False)
-        z1 = jax.lax.stop_gradient(jnp.where(jnp.all(jnp.isfinite(ls.value)), ls.value, z0))
-        steps = ls.stats["num_steps"]
-    # ... then plain Newton from there (converged: one step), whose implicit-function-theorem adjoint
-    # carries the derivative of the root with respect to the parameters.
-    sol = optx.root_find(fn, optx.Newton(rtol=rtol, atol=atol, linear_solver=lx.LU()), z1,
-                         args=k_fixed, max_steps=max_steps, throw=False, adjoint=optx.ImplicitAdjoint())
-    r, st = prob.residual(sol.value, k_fixed)
-    ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(sol.value))
-    return sol.value, ok, steps + sol.stats["num_steps"], jnp.max(jnp.abs(r)), st
-
-
-_solve = program(_newton, name="flapjax.vehicle.limit_cycle_newton")
 
 
 @program(compiler_options=FAST_COMPILE)
@@ -281,7 +171,7 @@ def _free_set(p: VehicleParams, free):
     free = tuple(int(i) for i in free)
     if len(set(free)) != len(free) or any(not 0 <= i < 7 for i in free):
         raise ValueError(f"free must be distinct indices into {CONTROL_NAMES}, got {free}")
-    if 12 + len(free) != 16:
+    if len(free) != len(NEUTRAL_STATES):
         raise ValueError(f"the hover system is square only with 4 free control coordinates (12 free states + free = "
                          f"16 equations); got {len(free)}: {free}")
     return free
@@ -327,7 +217,7 @@ def limit_cycle_guess(p: VehicleParams, u0, T0, *, steps: int = 200, settle: int
     """
     f64 = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
     u0, T0 = f64(u0), f64(T0)
-    if float(crank_shift(p)[6]) != 0.0:
+    if p.fourbar:
         y0, k0 = _crank_guess(p, u_to_controls(p, u0, T0), int(steps), int(settle))
         u0, T0 = controls_to_u(p, k0)
         return y0, u0, T0
@@ -359,9 +249,9 @@ def find_vehicle_limit_cycle(p: VehicleParams, u0, T0, *, free=None, steps: int 
     free = _free_set(p, free)
     y0, u0, T0 = limit_cycle_guess(p, u0, T0, steps=steps, settle=settle)
     k0 = u_to_controls(p, u0, T0)
-    prob = _Shooting(p, int(steps), free)
-    z, ok, nit, res, st = _solve(prob, prob.pack(y0, k0), k0, float(rtol), float(atol), int(max_steps))
-    y, k = prob.unpack(z, k0)
+    prob = _shooting(p, steps, free)
+    z, ok, nit, res, st = solve_shooting(prob, prob.pack(y0, k0), k0, float(rtol), float(atol), int(max_steps), True)
+    y, k = prob.start(z, k0)
     u, T = controls_to_u(p, k)
     y1, I, st1 = cycle(p, y, u, T, int(steps))
     Tf = float(T)
@@ -396,17 +286,10 @@ def vehicle_floquet(p: VehicleParams, y_star, u_star, T, steps: int) -> dict:
     Returns:
         dict ``multipliers`` [16] complex by decreasing modulus; ``neutral`` [16] bool (the four
         nearest 1, belonging to x, y, z, yaw); ``neutral_residual`` max |A v - v| over the
-        symmetry generators (:func:`neutral_directions`); ``A`` = dP/dy, ``B`` = dP/du, ``B_period`` = dP/dT.
+        symmetry generators (:func:`flapjax.orbit.neutral_directions`); ``A`` = dP/dy, ``B`` = dP/du, ``B_period`` = dP/dT.
     """
     _, A, B, BT, _ = vehicle_jacobians(p, y_star, u_star, T, steps)
-    A = np.asarray(A)
-    lam = np.linalg.eigvals(A)
-    lam = lam[np.argsort(-np.abs(lam), kind="stable")]
-    neutral = np.zeros(lam.shape[0], bool)
-    neutral[np.argsort(np.abs(lam - 1.0), kind="stable")[:4]] = True
-    V = neutral_directions(y_star)
-    return dict(multipliers=lam, neutral=neutral, neutral_residual=float(np.max(np.abs(V @ A.T - V))), A=A,
-                B=np.asarray(B), B_period=np.asarray(BT))
+    return dict(floquet_multipliers(A, y_star), B=np.asarray(B), B_period=np.asarray(BT))
 
 
 
@@ -431,11 +314,11 @@ def hover_solution(p: VehicleParams, y_star, u_star, T, *, free=None, steps: int
         (y(0) [16], u [p.n_inputs], T, status int32: OK, or NOT_CONVERGED / the integrator's).
     """
     free = _free_set(p, free)
-    prob = _Shooting(p, int(steps), free)
+    prob = _shooting(p, steps, free)
     k0 = u_to_controls(p, u_star, T)
-    z, ok, _, _, st = _newton(prob, prob.pack(jnp.asarray(y_star, jnp.float64), k0), k0, float(rtol), float(atol),
+    z, ok, _, _, st = newton(prob, prob.pack(jnp.asarray(y_star, jnp.float64), k0), k0, float(rtol), float(atol),
                               int(max_steps), bool(line_search))
-    y, k = prob.unpack(z, k0)
+    y, k = prob.start(z, k0)
     u, T1 = controls_to_u(p, k)
     return y, u, T1, jnp.where(ok, st, jnp.int32(Status.NOT_CONVERGED)).astype(jnp.int32)
 

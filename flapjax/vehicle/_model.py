@@ -51,7 +51,7 @@ from jaxtyping import Array, Float
 from .. import hover
 from ..actuator import Aero, Wing, damping_coefficient
 from ..actuator._aero import lift_gain
-from ._drive import Drive, drive_potential, motor_torque, reflected_inertia, stroke_map
+from ._drive import Drive, FourBar, drive_potential, motor_torque, reflected_inertia, stroke_map
 
 __all__ = ["VehicleParams", "N_STATES", "hover_coordinates", "passive_pitch", "kinetic_energy", "potential_energy",
            "energy", "mass_matrix", "bias_forces", "aero_loads", "armature_current", "stroke_and_current", "evaluate"]
@@ -106,6 +106,12 @@ class VehicleParams(eqx.Module):
     def n_states(self) -> int:
         """Length of the state y = [q (8), q_dot (8), currents (2) with inductance]."""
         return 18 if self.inductance else 16
+
+    @property
+    def fourbar(self) -> bool:
+        """Whether the wings are driven through a crank four-bar (:class:`FourBar`): the crank turns 2 pi per
+        wingbeat. The one test of "is it a four-bar?" in flapjax."""
+        return isinstance(self.drive.transmission, FourBar)
 
     @property
     def n_inputs(self) -> int:

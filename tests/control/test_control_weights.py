@@ -1,9 +1,9 @@
 """LQR weight design (flapjax.control.LQRWeights on the flapjax.optimize core) and the per-wingbeat
 closed loop.
 
-Synthetic systems only (no limit-cycle solve): a small random unstable (A, B), a
-12-state system with four neutral directions of the hover structure, and a linear
-map standing in for the Poincare map in the closed loop.
+Synthetic systems only (no limit-cycle solve): a small random unstable (A, B) and a
+12-state system with four neutral directions of the hover structure. (The closed loop on a
+linear map is in tests/orbit/test_orbit.py.)
 """
 
 import jax
@@ -143,42 +143,3 @@ def test_reduction_quotients_out_neutral_directions():
     lam_r = np.linalg.eigvals(Ar)
     for z in lam_r:
         assert np.min(np.abs(lam - z)) < 1e-8
-
-
-def test_clip_controls_limits_and_saturation():
-    us = np.array([1.0, 1.0, 1.0, 1.0, 1.0, 1.0])
-    u, sat = L.clip_controls(us * 1.01, us, 0.5, 1.5)
-    assert not bool(sat) and np.allclose(u, us * 1.01)
-    u, sat = L.clip_controls(np.array([2.0, 0.1, 1.0, 1.0, 1.9, 1.0]), us, 0.5, 1.5)
-    u = np.asarray(u)
-    assert bool(sat)
-    assert np.all(u >= 0.5 - 1e-12) and np.all(u <= 1.5 + 1e-12)
-    tL2, tL4 = u[0] + u[1] - u[4], u[2] + u[3] - u[5]
-    assert 0.5 - 1e-12 <= tL2 <= 1.5 + 1e-12 and 0.5 - 1e-12 <= tL4 <= 1.5 + 1e-12
-
-
-@pytest.mark.slow
-def test_closed_loop_on_linear_map_recovers_and_predicts():
-    rng = np.random.default_rng(5)
-    A, _ = _system(n=4)
-    Bw = rng.normal(size=(4, 6)) * 0.5  # six time segments, a linear map around (x*, u*)
-    x_star, u_star, P = np.zeros(4), np.ones(6), np.eye(4)
-
-    def step(x, u):
-        return jnp.asarray(A @ np.asarray(x) + Bw @ (np.asarray(u) - u_star)), jnp.int32(0)
-
-    problem = L.weight_problem(A, Bw, bound=3.0)
-    wr = L.design_weights(problem, L.weight_options(problem, starts=2, steps=40, rounds=4, lr=0.15),
-                          sensitivities=False)
-    assert wr.spectral_radius < 1.0
-    x0 = np.array([1e-3, 0.0, 0.0, 0.0])
-    sim = L.closed_loop(step, x_star, u_star, wr.K, P, x0, 80, 0.01, 100.0)
-    met = L.recovery_metrics(sim, x_star, u_star, P, np.ones(4))
-    assert met["wingbeats_to_1pct"] is not None and not met["saturated"]
-    assert met["errors"][met["wingbeats_to_1pct"]] < 0.01
-    lin = L.linear_prediction_error(A - Bw @ wr.K, sim, x_star, P, np.ones(4), beats=5)
-    assert lin["max_error_rel"] < 1e-10
-    # tight limits saturate and are reported
-    sim2 = L.closed_loop(step, x_star, u_star, wr.K, P, x0, 5, 0.99999, 1.00001)
-    assert np.all(sim2["saturated"])
-    assert np.all(np.abs(sim2["u"] - 1.0) <= 1e-5 + 1e-12)

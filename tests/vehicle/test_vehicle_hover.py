@@ -106,6 +106,7 @@ def _check_plain_newton_at_a_design_box_corner(direct):
     scaled units). The opposite corner behaves alike (5 plain against 7 two-phase steps)."""
     import equinox as eqx
 
+    from flapjax import orbit
     from flapjax.vehicle import _hover as H
 
     p, lc = direct
@@ -115,11 +116,11 @@ def _check_plain_newton_at_a_design_box_corner(direct):
                                t.body.wing_mass), p,
                     (jnp.full(2, Ks), jnp.full(2, Ng), jnp.asarray(S), jnp.asarray(c),
                      b.wing_mass * S * c / (b.wing_length * b.wing_chord)))
-    prob = H._Shooting(q, STEPS, vh.FREE_DEFAULT["cosine"])
+    prob = H._shooting(q, STEPS, vh.FREE_DEFAULT["cosine"])
     k0 = vh.u_to_controls(q, lc.u_star, lc.period_s)
     z0 = prob.pack(jnp.asarray(lc.y_star), k0)
-    z_ls, ok_ls, _, r_ls, _ = H._solve(prob, z0, k0, 1e-11, 1e-11, 40)
-    z_pl, ok_pl, n_pl, r_pl, st = H._solve(prob, z0, k0, 1e-11, 1e-11, 40, False)
+    z_ls, ok_ls, _, r_ls, _ = orbit.solve_shooting(prob, z0, k0, 1e-11, 1e-11, 40, True)
+    z_pl, ok_pl, n_pl, r_pl, st = orbit.solve_shooting(prob, z0, k0, 1e-11, 1e-11, 40, False)
     assert bool(ok_ls) and bool(ok_pl) and int(st) == 0
     assert float(r_pl) <= 1e-9 and float(r_ls) <= 1e-9
     assert 2 <= int(n_pl) <= 12  # a genuine re-solve, not the start
