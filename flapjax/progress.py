@@ -20,7 +20,7 @@ import time
 
 from tqdm.auto import tqdm
 
-__all__ = ["progress", "stages", "working", "set_verbosity", "verbosity", "info", "debug"]
+__all__ = ["progress", "stages", "working", "set_verbosity", "verbosity", "info", "warning", "debug"]
 
 _LEVEL = {"value": 1}
 _OPEN: list = []  # the open bars that are shown (not disabled), oldest first
@@ -50,6 +50,11 @@ def info(*parts) -> None:
     """An informational line on stderr (suppressed by ``--quiet``)."""
     if _LEVEL["value"] >= 1:
         _say(parts)
+
+
+def warning(*parts) -> None:
+    """A warning line on stderr (shown even when quiet), above any open bar."""
+    _say(parts)
 
 
 def debug(*parts) -> None:

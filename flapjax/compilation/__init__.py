@@ -34,6 +34,9 @@ that the previous run of the same command and config used, in the order it used 
 the study computes; a call whose program is still loading waits for it. ``wrapped.ahead(*args)``
 does the same for one program on a cold run: it traces and compiles it in a background thread (the
 vehicle co-design's chain Jacobian, the longest compile, beside everything before its first gradient).
+Inside a study's stage report (:func:`flapjax.progress.stages`) a call that traces and compiles says so as
+it starts ("compiling <what>, first run only", ``program(what=...)`` naming the program in words), as does
+a wait for a program compiling in the background or a stored one loading for more than 2 s.
 
 Programs that compile in under ``FLAPJAX_CACHE_MIN_COMPILE_S`` (default 0.1 s: the tiny
 programs of eager operations) are not stored. When the caches are enabled, the least

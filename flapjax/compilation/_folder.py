@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import sys
 import tempfile
 import threading
 import warnings
@@ -149,7 +148,9 @@ def _warn_once(msg: str) -> None:
         if _state["warned"]:
             return
         _state["warned"] = True
-    print(f"warning: {msg}", file=sys.stderr)
+    from ..progress import warning
+
+    warning(f"warning: {msg}")  # (above an open progress bar, not on its line)
 
 
 def _install_warning_hook() -> None:
