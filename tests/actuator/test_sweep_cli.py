@@ -9,6 +9,7 @@ import pytest
 from flapjax import config as C
 from flapjax.actuator import SUMMARY_WING_KEYS, load_problem, run
 from flapjax.cli import main
+from flapjax.compilation import timings
 from cli_helpers import snapshot
 
 WING_A = """
@@ -79,8 +80,7 @@ def test_sweep_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path, ca
 
 def test_finished_out_is_refused_before_any_work(tmp_path, capsys):
     """Fast lane: a finished --out (summary.json present) exits 2 at once and changes no file."""
-    import time
-
+    
     cfg = tmp_path / "small.toml"
     cfg.write_text(SMALL)
     out = tmp_path / "done"
@@ -88,9 +88,9 @@ def test_finished_out_is_refused_before_any_work(tmp_path, capsys):
     (out / "summary.json").write_text("{}")
     (out / "sweep.csv").write_text("x\n")
     before = snapshot(out)
-    t = time.perf_counter()
-    assert main(["sweep", str(cfg), "--out", str(out)]) == 2
-    assert time.perf_counter() - t < 10
+    with timings() as log:  # refused before anything is compiled or run
+        assert main(["sweep", str(cfg), "--out", str(out)]) == 2
+    assert log == []
     assert "already holds a finished run" in capsys.readouterr().err
     assert snapshot(out) == before
 

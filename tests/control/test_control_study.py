@@ -7,7 +7,6 @@ solves the limit cycle itself if the file is not one of this model).
 
 import json
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -18,6 +17,7 @@ import flapjax  # noqa: F401
 from flapjax import config as CF
 from flapjax.cli import main
 from flapjax.control import load_config
+from flapjax.compilation import timings
 from cli_helpers import snapshot
 
 LIMIT_CYCLE = Path(__file__).with_name("limit_cycle.json")
@@ -98,9 +98,9 @@ def test_control_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path, 
     assert {"summary.json", "gain.json", "README.txt"} <= {p.name for p in out.iterdir()}
     # a second run into the finished folder: exit 2 quickly, nothing touched
     before = snapshot(out)
-    t0 = time.perf_counter()
-    assert main(["control", str(f), "--out", str(out)]) == 2
-    assert time.perf_counter() - t0 < 10.0
+    with timings() as log:  # refused before anything is compiled or run
+        assert main(["control", str(f), "--out", str(out)]) == 2
+    assert log == []
     assert snapshot(out) == before
     # --overwrite replaces it
     assert main(["control", str(f), "--out", str(out), "--overwrite", "--no-plots", "--allow-failures"]) == 0

@@ -150,7 +150,12 @@ def test_every_flapjax_source_is_in_the_key():
     assert pkg == root
     names = {f.relative_to(root).as_posix() for f in files}
     assert {"__init__.py", "hover/_model.py", "vehicle/__init__.py", "compilation/_keys.py"} <= names
-    assert names == {f.relative_to(root).as_posix() for f in root.rglob("*.py")}
+    # every module of the package, enumerated by the import system (not by the file glob of _sources)
+    import pkgutil
+
+    modules = list(pkgutil.walk_packages(flapjax.__path__, "flapjax."))
+    expect = {m.name.split(".", 1)[1].replace(".", "/") + ("/__init__.py" if m.ispkg else ".py") for m in modules}
+    assert len(expect) > 50 and expect <= names
 
 
 def test_prefetch_list_that_cannot_be_written_is_left_out(tmp_path, monkeypatch):

@@ -2,7 +2,6 @@
 
 import json
 import math
-import time
 import tomllib
 
 import jax.numpy as jnp
@@ -15,6 +14,7 @@ from flapjax.cli import main
 from flapjax.config import ConfigError
 from flapjax.design import DESIGN_SCHEMA, DesignProblem, Vehicle, design_config_from_dict, run
 from flapjax.optimize import SolverOptions, solve
+from flapjax.compilation import timings
 
 from zd_fixtures import table1, wing
 from cli_helpers import snapshot
@@ -56,13 +56,14 @@ def test_design_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path):
     rows = (out / "starts.csv").read_text().splitlines()
     assert len(rows) == 3 and rows[0].split(",") == ["start", "objective", "feasible", "violation", "polished", "status"]
     before = snapshot(out)
-    t0 = time.perf_counter()
-    assert main(["design", str(cfg), "--out", str(out), "-q"]) == 2
-    assert time.perf_counter() - t0 < 10
+    with timings() as log:  # refused before anything is compiled or run
+        assert main(["design", str(cfg), "--out", str(out), "-q"]) == 2
+    assert log == []
     assert snapshot(out) == before
     assert main(["design", str(cfg), "--out", str(out), "--overwrite", "--no-plots", "-q"]) == 0
     s2 = json.loads((out / "summary.json").read_text())
-    assert not (out / "sensitivity.png").exists() or snapshot(out) != before
+    # the folder was replaced: the earlier figures are gone, and nothing is as before
+    assert not (out / "sensitivity.png").exists() and snapshot(out) != before
     assert s2["objective"]["optimum"] == pytest.approx(s["objective"]["optimum"], rel=1e-12)
 
 

@@ -2,7 +2,6 @@
 
 import json
 import math
-import time
 
 import jax
 import numpy as np
@@ -14,6 +13,7 @@ from flapjax import config as C
 from flapjax.cli import build_parser, main
 from flapjax.config import ConfigError
 from flapjax.hover import SCHEMA, HoverParams, load_config, params_from_config
+from flapjax.compilation import timings
 from cli_helpers import snapshot
 
 
@@ -135,9 +135,9 @@ def test_hover_cli_happy_path_refuses_finished_out_and_overwrites(tmp_path, caps
     assert "hover: ok" in capsys.readouterr().out
 
     before = snapshot(out)
-    t0 = time.perf_counter()
-    assert main(["hover", str(cfg), "--out", str(out)]) == 2
-    assert time.perf_counter() - t0 < 5.0
+    with timings() as log:  # refused before anything is compiled or run
+        assert main(["hover", str(cfg), "--out", str(out)]) == 2
+    assert log == []
     assert "--overwrite" in capsys.readouterr().err
     assert snapshot(out) == before
 

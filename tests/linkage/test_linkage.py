@@ -22,6 +22,7 @@ from flapjax import linkage as L
 from flapjax import optimize as O
 from flapjax.config import ConfigError, Field
 from flapjax.status import Status
+from flapjax.compilation import timings
 from cli_helpers import snapshot
 
 LK = L.make_linkage(1.0, 4.0, 1.6, 4.2, 1.5)
@@ -254,8 +255,7 @@ def test_study_optimum_baseline_checks_and_cli(tmp_path, capsys):
     neighbour is better; the envelope sensitivities match central differences of the re-solved
     optimum; the study writes its files, then ``flapjax linkage`` refuses the finished --out and overwrites."""
     import json
-    import time
-
+    
     from flapjax.cli import main
 
     cfg, out = _small_config(tmp_path), tmp_path / "out"
@@ -293,9 +293,9 @@ def test_study_optimum_baseline_checks_and_cli(tmp_path, capsys):
         assert (out / f).exists(), f
     before = snapshot(out)
     capsys.readouterr()
-    t0 = time.perf_counter()
-    assert main(["linkage", str(cfg), "--out", str(out)]) == 2
-    assert time.perf_counter() - t0 < 10
+    with timings() as log:  # refused before anything is compiled or run
+        assert main(["linkage", str(cfg), "--out", str(out)]) == 2
+    assert log == []
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--overwrite" in err[0]
     assert snapshot(out) == before
