@@ -65,10 +65,7 @@ class Study:
         for name, obj in self.files.items():
             write_json(out / name, obj)
         drawn = []
-        if plots and self.figures:
-            import matplotlib
-
-            matplotlib.use("Agg")
+        if plots and self.figures:  # drawn by flapjax.plotting: no pyplot, the user's backend untouched
             for name, draw in self.figures.items():
                 draw(out / name)
                 drawn.append(name)
@@ -104,9 +101,6 @@ def render_ahead(figures: dict, busy: Callable[[], bool]) -> dict:
     """
     import tempfile
 
-    import matplotlib
-
-    matplotlib.use("Agg")
     out = dict(figures)
     with tempfile.TemporaryDirectory(prefix="flapjax-fig-") as tmp:
         for name, draw in figures.items():

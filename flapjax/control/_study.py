@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._plots import figures as _figures
+
 __all__ = ["run", "limit_cycle", "README_FILES", "STATE_NAMES", "U_NAMES", "PERTURBATIONS"]
 
 STATE_NAMES = ["x", "y", "z", "roll", "pitch", "yaw", "x_dot", "y_dot", "z_dot", "roll_dot", "pitch_dot", "yaw_dot"]
@@ -107,84 +109,6 @@ def _loads_over_beats(p, sim, steps):
     ts, F, M = [t0[i] + np.asarray(d["t"][i]) for i in range(len(U))], np.asarray(d["force"]), np.asarray(d["moment"])
     W, S = float(p.weight), float(p.wing_length)
     return np.concatenate(ts), F.reshape(-1, 3) / W, M.reshape(-1, 3) / (W * S)
-
-
-def _figures(sim, u_star, loads, eig0, eig1, basin_rows, errors) -> dict:
-    """``{png: draw(path)}`` of the study (matplotlib imported only when drawing)."""
-    Tref = float(np.sum(u_star[:4]))
-
-    def fig(size, rows=1):
-        import matplotlib.pyplot as plt
-
-        f, ax = plt.subplots(rows, 1, figsize=size, sharex=rows > 1)
-        return plt, f, ax
-
-    def done(plt, f, path):
-        f.tight_layout()
-        f.savefig(path, dpi=120)
-        plt.close(f)
-
-    def intervals(path):
-        plt, f, ax = fig((6, 4))
-        U = np.asarray(sim["u"]) / Tref
-        k = np.arange(1, len(U) + 1)
-        for j in range(6):
-            ax.step(k, U[:, j], where="post", label=U_NAMES[j])
-        ax.step(k, U[:, :4].sum(axis=1), "k--", where="post", label="T")
-        ax.set(xlabel="wingbeat", ylabel="time interval / T_ref")
-        ax.set_title("controlled time intervals, nose-down pitch (cf. Vejdani Fig. 8)", fontsize=10)
-        ax.legend(ncol=4, fontsize=8)
-        done(plt, f, path)
-
-    def loads_fig(path):
-        plt, f, ax = fig((7, 5), rows=2)
-        t, F, M = loads
-        for j, c in enumerate("xyz"):
-            ax[0].plot(t / Tref, F[:, j], lw=0.8, label=f"F_{c}")
-            ax[1].plot(t / Tref, M[:, j], lw=0.8, label=f"M_{c}")
-        ax[0].set_ylabel("force / BW")
-        ax[1].set(ylabel="torque / (BW S)", xlabel="t / T_ref")
-        ax[0].legend(ncol=3, fontsize=8)
-        ax[1].legend(ncol=3, fontsize=8)
-        ax[0].set_title("aero loads during the pitch recovery (cf. Vejdani Fig. 9)", fontsize=10)
-        done(plt, f, path)
-
-    def eigen(path):
-        plt, f, ax = fig((5, 5))
-        th = np.linspace(0, 2 * np.pi, 300)
-        ax.plot(np.cos(th), np.sin(th), "k:", lw=0.8)
-        ax.plot(eig0.real, eig0.imag, "o", mfc="none", label=f"identity weights, rho={np.max(np.abs(eig0)):.3f}")
-        ax.plot(eig1.real, eig1.imag, "x", label=f"optimised, rho={np.max(np.abs(eig1)):.3f}")
-        ax.set_aspect("equal")
-        ax.set(xlabel="Re", ylabel="Im")
-        ax.legend(fontsize=8)
-        ax.set_title("closed-loop eigenvalues of A - B K", fontsize=10)
-        done(plt, f, path)
-
-    def errs(path):
-        plt, f, ax = fig((6, 4))
-        for name, e in errors.items():
-            ax.semilogy(np.arange(len(e)), np.maximum(e, 1e-12), label=name)
-        ax.axhline(0.01, color="k", ls="--", lw=0.8)
-        ax.set(xlabel="wingbeat", ylabel="scaled error / initial")
-        ax.legend(fontsize=8)
-        done(plt, f, path)
-
-    def basin_fig(path):
-        plt, f, ax = fig((5, 3.5))
-        ax.plot([b["size"] for b in basin_rows], [b["recovered_fraction"] for b in basin_rows], "o-")
-        ax.set_xscale("log")
-        ax.set_ylim(-0.05, 1.05)
-        ax.set(xlabel="perturbation size (scaled norm)", ylabel="fraction recovered")
-        ax.set_title("basin of attraction", fontsize=10)
-        done(plt, f, path)
-
-    out = {"time_intervals.png": intervals, "eigenvalues.png": eigen, "recovery_errors.png": errs}
-    if loads is not None:
-        out["loads.png"] = loads_fig
-    if basin_rows:
-        out["basin.png"] = basin_fig
-    return out
 
 
 def run(config=None):

@@ -14,6 +14,7 @@ import time
 import numpy as np
 
 from ..study import Study
+from ._plots import FIGURES as _FIGURES
 
 __all__ = ["run", "README_FILES", "U_NAMES", "X_NAMES"]
 
@@ -122,78 +123,3 @@ def run(config=None) -> Study:
                  config=cfg, status=status, headline=headline, files={"jacobians.json": jac}, figures=figures,
                  readme=dict(README_FILES), exempt=("floquet_multipliers", "max_floquet_modulus_non_neutral"),
                  data={"limit_cycle": lc, "floquet": fl, "cycle_means": cm, "simulation": sim, "params": p})
-
-
-# ----------------------------------------------------------------------------- figures
-
-
-def _two_panel(path, t, rows, ylabels, title, legend_ncol=1, fontsize=None):
-    """Two stacked panels over t / T; ``rows`` = [[(label, values), ...], [...]]."""
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(2, 1, sharex=True, figsize=(6, 5))
-    for a, curves, yl in zip(ax, rows, ylabels):
-        for label, v in curves:
-            a.plot(t, v, label=label)
-        a.set_ylabel(yl)
-    ax[1].set_xlabel("t / T")
-    ax[0].legend(ncol=legend_ncol)
-    if legend_ncol > 1:
-        ax[1].legend(ncol=legend_ncol)
-    ax[0].set_title(title, fontsize=fontsize)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def plot_wing_kinematics(path, *, sim, p, T):
-    """Flapping angle and velocity of both wings (cf. Vejdani et al. Fig. 7)."""
-    t, q, qd = np.asarray(sim["t"]) / T, np.asarray(sim["q"]), np.asarray(sim["qd"])
-    wings = ((6, "left"), (7, "right"))
-    _two_panel(path, t, [[(n, np.degrees(q[:, i])) for i, n in wings], [(n, np.degrees(qd[:, i])) for i, n in wings]],
-               ["flapping angle [deg]", "flapping velocity [deg/s]"],
-               "wing kinematics on the limit cycle (cf. Vejdani et al. Fig. 7)")
-
-
-def plot_aero_loads(path, *, sim, p, T):
-    """Aero force / weight and moment / (weight span), global frame, about the body CoM (cf. Fig. 9)."""
-    W, S = float(p.weight), float(p.wing_length)
-    t = np.asarray(sim["t"]) / T
-    F, M = np.asarray(sim["force"]) / W, np.asarray(sim["moment"]) / (W * S)
-    _two_panel(path, t, [[(f"F_{c}", F[:, j]) for j, c in enumerate("xyz")],
-                         [(f"M_{c}", M[:, j]) for j, c in enumerate("xyz")]],
-               ["force / BW", "moment / (BW s)"], "aero loads, global frame, about body CoM (cf. Fig. 9)",
-               legend_ncol=3, fontsize=10)
-
-
-def plot_wing_torques(path, *, sim, p, T):
-    """Motor torques and mechanical power of both wings (eq. (3))."""
-    t, tau, pw = np.asarray(sim["t"]) / T, np.asarray(sim["tau"]), np.asarray(sim["power"])
-    wings = ((0, "left"), (1, "right"))
-    _two_panel(path, t, [[(n, tau[:, i] * 1e3) for i, n in wings], [(n, pw[:, i]) for i, n in wings]],
-               ["motor torque [mN m]", "mechanical power [W]"], "wing torques the motors supply (eq. (3))",
-               fontsize=10)
-
-
-def plot_body_states(path, *, sim, p, T):
-    """The 12 body states along the limit cycle."""
-    import matplotlib.pyplot as plt
-
-    t, X = np.asarray(sim["t"]) / T, np.asarray(sim["state"])
-    names = ["x [mm]", "y [mm]", "z [mm]", "roll [deg]", "pitch [deg]", "yaw [deg]"]
-    fig, ax = plt.subplots(2, 6, sharex=True, figsize=(14, 4.5))
-    for j in range(6):
-        f = 1e3 if j < 3 else np.degrees(1.0)
-        ax[0, j].plot(t, X[:, j] * f)
-        ax[0, j].set_title(names[j], fontsize=9)
-        ax[1, j].plot(t, X[:, 6 + j] * f)
-        ax[1, j].set_title("d/dt " + names[j].replace("]", "/s]"), fontsize=9)
-        ax[1, j].set_xlabel("t / T")
-    fig.suptitle("body states along the limit cycle")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-_FIGURES = {"wing_kinematics.png": plot_wing_kinematics, "aero_loads.png": plot_aero_loads,
-            "wing_torques.png": plot_wing_torques, "body_states.png": plot_body_states}

@@ -15,6 +15,7 @@ import time
 import numpy as np
 
 from ..study import Study
+from ._plots import plot_power_flow, plot_recovery, plot_wingbeat
 
 __all__ = ["run", "README_FILES", "STATE_NAMES"]
 
@@ -210,67 +211,3 @@ def run(config=None) -> Study:
                  exempt=("floquet_multipliers", "lqr", "floquet_neutral"),
                  data={"limit_cycle": lc, "floquet": fl, "lqr": lqr, "recoveries": runs, "trajectory": tr,
                        "params": p})
-
-
-# ----------------------------------------------------------------------------- figures
-
-
-def plot_wingbeat(path, *, tr, T):
-    """Wing stroke angles, motor voltages and currents over one wingbeat."""
-    import matplotlib.pyplot as plt
-
-    t = np.linspace(0.0, 1.0, tr["phi"].shape[0])
-    fig, ax = plt.subplots(3, 1, sharex=True, figsize=(6, 6.5))
-    for i, n in enumerate(("left", "right")):
-        ax[0].plot(t, np.degrees(tr["phi"][:, i]), label=n)
-        ax[1].plot(t, tr["voltage"][:, i], label=n)
-        ax[2].plot(t, tr["current"][:, i], label=n)
-    ax[0].set_ylabel("stroke angle [deg]")
-    ax[1].set_ylabel("voltage [V]")
-    ax[2].set_ylabel("current [A]")
-    ax[2].set_xlabel("t / T")
-    ax[0].legend()
-    ax[0].set_title(f"one wingbeat on the hovering limit cycle ({1 / T:.2f} Hz)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def plot_power_flow(path, *, power):
-    """Mean power per motor: electrical in, and where it goes (copper, motor, gear, mechanical), aero out."""
-    import matplotlib.pyplot as plt
-
-    keys = ["electrical", "copper", "motor_loss", "gear_loss", "mechanical"]
-    fig, ax = plt.subplots(figsize=(6.5, 3.8))
-    x = np.arange(len(keys) + 1)
-    for i, n in enumerate(("left", "right")):
-        vals = [float(power[k][i]) for k in keys] + [float(power["aero"]) / 2]
-        ax.bar(x + (i - 0.5) * 0.38, vals, width=0.38, label=n)
-    ax.set_xticks(x, keys + ["aero / 2"], rotation=20)
-    ax.set_ylabel("mean power [W]")
-    ax.set_title("power flow: electrical = copper + motor + gear + mechanical; mechanical -> aero", fontsize=9)
-    ax.legend()
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-def plot_recovery(path, *, runs, y_star):
-    """Body states per wingbeat during each closed-loop recovery."""
-    import matplotlib.pyplot as plt
-
-    rows = [(0, "x [mm]", 1e3), (1, "y [mm]", 1e3), (2, "z [mm]", 1e3), (3, "roll [deg]", np.degrees(1.0)),
-            (4, "pitch [deg]", np.degrees(1.0)), (5, "yaw [deg]", np.degrees(1.0))]
-    fig, ax = plt.subplots(2, 3, figsize=(11, 5.5), sharex=True)
-    for name, r in runs.items():
-        k = np.arange(r["y"].shape[0])
-        for a, (j, lab, f) in zip(ax.ravel(), rows):
-            a.plot(k, (r["y"][:, j] - y_star[j]) * f, label=name)
-            a.set_title(lab, fontsize=9)
-    for a in ax[1]:
-        a.set_xlabel("wingbeat")
-    ax[0, 0].legend(fontsize=8)
-    fig.suptitle("closed-loop recoveries (state at each wingbeat's start, minus the limit cycle)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
