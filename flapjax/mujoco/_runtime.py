@@ -34,10 +34,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from ..status import Status
-from ..vehicle import Direct, VehicleParams, aero_loads, drive_potential, passive_pitch, to_mjcf, voltage
+from ..vehicle import (Direct, VehicleParams, aero_loads, clip_inputs, drive_potential, passive_pitch, to_mjcf,
+                       voltage)
 from ..vehicle._mjcf import DEFAULT_TIMESTEP
 
-__all__ = ["load_model", "to_mujoco_state", "from_mujoco_state", "Forcing", "simulate"]
+__all__ = ["load_model", "to_mujoco_state", "from_mujoco_state", "Forcing", "simulate", "lqr_controller"]
 
 
 def _require_mujoco():
@@ -231,3 +232,27 @@ def simulate(params: VehicleParams, y0, u, T, *, wingbeats: int = 1, steps: int 
     if save_every:
         out.update(t=np.array(ts), y_saved=np.array(saved))
     return out
+
+
+def lqr_controller(params: VehicleParams, y_star, u_star, T, K, voltage_max: float, period_change_max: float = 0.2):
+    """The per-wingbeat LQR of :func:`flapjax.vehicle.vehicle_closed_loop` as a :func:`simulate` controller.
+
+    u_k = clip(u* - K (y_k - y*)) (:func:`flapjax.vehicle.clip_inputs` at ``voltage_max``), and with a
+    gain of m + 1 rows (``lqr.period_input``) T_k = T - K_T (y_k - y*) within T (1 +- ``period_change_max``).
+
+    Returns:
+        ``controller(k, y_k) -> (u_k, T_k)``; its ``saturated`` list records, per wingbeat, whether a limit acted.
+    """
+    y_star, u_star, K = np.asarray(y_star, float), np.asarray(u_star, float), np.asarray(K, float)
+    m, T = len(u_star), float(T)
+
+    def controller(k, y):
+        v = np.append(u_star, T) - (K if K.shape[0] == m + 1 else np.vstack([K, np.zeros(len(y_star))])) @ (
+            np.asarray(y, float) - y_star)
+        u, sat = clip_inputs(params, jnp.asarray(v[:m]), voltage_max)
+        Tk = float(np.clip(v[m], T * (1 - period_change_max), T * (1 + period_change_max)))
+        controller.saturated.append(bool(sat) or abs(Tk - v[m]) > 1e-15 * T)
+        return np.asarray(u), Tk
+
+    controller.saturated = []
+    return controller
