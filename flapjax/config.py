@@ -128,6 +128,7 @@ class Field:
         positive: value must be > 0.
         nonnegative: value must be >= 0.
         min, max: inclusive bounds (in SI units).
+        below: an exclusive upper bound (in SI units), e.g. a stop angle below 180 deg.
         choices: allowed values for ``str`` and ``int`` fields.
         doc: one-line description for the config reference.
     """
@@ -140,6 +141,7 @@ class Field:
     nonnegative: bool = False
     min: float | None = None
     max: float | None = None
+    below: float | None = None
     choices: tuple | None = None
     doc: str = ""
     required: bool = False
@@ -177,7 +179,7 @@ class Field:
 
         u = self.si or self.unit
         u = f" {u}" if u and " or " not in u else ""
-        got = f"{x:g}{u}" if math.isfinite(x) else repr(x)
+        got = f"{_num(x)}{u}" if math.isfinite(x) else repr(x)
         if raw is not None and not isinstance(raw, bool) and (isinstance(raw, str) or (self.si and self.si != self.unit)):
             shown = repr(raw) if isinstance(raw, str) else f"{raw:g}{' ' + self.unit if self.unit else ''}"
             got = f"{shown} (= {got})"
@@ -188,10 +190,27 @@ class Field:
         if self.nonnegative and not x >= 0:
             raise ConfigError(file, key, f"must be non-negative, got {got}")
         if self.min is not None and x < self.min:
-            raise ConfigError(file, key, f"must be >= {self.min:g}{u}, got {got}")
+            raise ConfigError(file, key, f"must be >= {self._bound(self.min)}, got {got}")
         if self.max is not None and x > self.max:
-            raise ConfigError(file, key, f"must be <= {self.max:g}{u}, got {got}")
+            raise ConfigError(file, key, f"must be <= {self._bound(self.max)}, got {got}")
+        if self.below is not None and not x < self.below:
+            raise ConfigError(file, key, f"must be < {self._bound(self.below)}, got {got}")
         return x
+
+    def _bound(self, b: float) -> str:
+        """A bound (SI) as a message gives it: in the key's unit, with its SI value where that differs."""
+        si = self.si or self.unit
+        if si is None or " or " in si:
+            return _num(b)
+        if self.unit and self.si and self.unit != self.si:
+            shown = float(_ureg().Quantity(b, self.si).to(self.unit).magnitude)
+            return f"{shown:g} {self.unit} (= {b:g} {self.si})"
+        return f"{_num(b)} {si}"
+
+
+def _num(x) -> str:
+    """A number for a message: an integer in full (``100000000``), else ``:g``."""
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
 
 
 def configs_dir() -> Path:
@@ -437,29 +456,49 @@ def resolve(kind: str, config) -> Config:
     return load(kind, config)
 
 
-def _fits(raw: dict, schema: dict) -> bool:
-    """Every key of ``raw`` (tables two levels deep) is in ``schema``."""
+def _unknown(raw: dict, schema: dict) -> list[tuple[str, str, list]]:
+    """The keys of ``raw`` (tables two levels deep) that ``schema`` does not know: (dotted key, the key, the
+    keys known where it stands)."""
+    out = []
     for k, v in raw.items():
         if k not in schema:
-            return False
+            out.append((_bare(str(k)), str(k), list(schema)))
+            continue
         sub = schema[k]
-        if isinstance(v, dict) and isinstance(sub, dict) and not all(kk in sub for kk in v):
-            return False
-    return True
+        if isinstance(v, dict) and isinstance(sub, dict):
+            out += [(f"{_bare(str(k))}.{_bare(str(kk))}", str(kk), list(sub)) for kk in v if kk not in sub]
+    return out
 
 
-def detect_kind(raw: dict, file, among: tuple[str, ...] | None = None) -> str:
+def _fits(raw: dict, schema: dict) -> bool:
+    """Every key of ``raw`` (tables two levels deep) is in ``schema``."""
+    return not _unknown(raw, schema)
+
+
+def detect_kind(raw: dict, file, among: tuple[str, ...] | None = None, hint: str | None = None) -> str:
     """The kind a raw config is for, from its top-level tables.
 
     A table that only one kind names decides; otherwise, among the kinds whose tables cover
     the file's, those whose schema knows every key in them, and of these the most specific
-    (fewest tables); anything else is a :class:`ConfigError`.
+    (fewest tables). Where none of them knows every key, the first key that the closest kinds
+    (fewest unknown keys) do not know is the error, with a did-you-mean from their keys.
+    Anything else is a :class:`ConfigError`.
+
+    Arguments:
+        raw: the parsed TOML table; file: its name for messages; among: the kinds considered
+            (default: all); hint: what a message that cannot tell advises (default: ``pass --command
+            NAME``, for ``flapjax config show``).
     """
     table = {n: k.tables for n, k in kinds().items() if among is None or n in among}
     names = "|".join(table)
+    hint = hint or f"pass --command {names}"
     keys = set(raw)
     if not keys:
-        raise ConfigError(file, None, f"empty config: cannot tell which command it is for; pass --command {names}")
+        raise ConfigError(file, None, f"empty config: cannot tell which command it is for; {hint}")
+    known = set().union(*(set(tabs) | set(get_kind(n).get_schema()) for n, tabs in table.items()))
+    for k in raw:
+        if k not in known:
+            raise ConfigError(file, _bare(str(k)), "unknown key" + _suggest(str(k), sorted(known)))
     owners: dict[str, list[str]] = {}
     for name, tabs in table.items():
         for t in tabs:
@@ -468,15 +507,22 @@ def detect_kind(raw: dict, file, among: tuple[str, ...] | None = None) -> str:
     if len(unique) == 1:
         return unique[0]
     if len(unique) > 1:
-        raise ConfigError(file, None, f"mixes tables of the {' and '.join(unique)} configs; pass --command {names}")
+        raise ConfigError(file, None, f"mixes tables of the {' and '.join(unique)} configs; {hint}")
     covering = sorted((len(tabs), name) for name, tabs in table.items() if keys <= set(tabs))
     if len(covering) > 1:  # several kinds name these tables: keep those whose schema knows every key in them
-        fits = [(n, name) for n, name in covering if _fits(raw, get_kind(name).get_schema())]
-        covering = fits or covering
+        misses = {name: _unknown(raw, get_kind(name).get_schema()) for _, name in covering}
+        fits = [(n, name) for n, name in covering if not misses[name]]
+        if not fits:  # a misspelt key: name it, with the closest key any of the closest kinds knows
+            least = min(len(m) for m in misses.values())
+            closest = [name for _, name in covering if len(misses[name]) == least]
+            dotted, leaf, _ = misses[closest[0]][0]
+            options = sorted({o for name in closest for d, _, opts in misses[name] if d == dotted for o in opts})
+            raise ConfigError(file, dotted, "unknown key" + _suggest(leaf, options))
+        covering = fits
     if covering and (len(covering) == 1 or covering[0][0] < covering[1][0]):
         return covering[0][1]
     raise ConfigError(file, None, f"cannot tell which command this config is for (top-level tables "
-                      f"{sorted(keys)}); pass --command {names}")
+                      f"{sorted(keys)}); {hint}")
 
 
 def _md_text(text: str) -> str:
@@ -538,6 +584,8 @@ def reference_markdown(kind: str, tables: tuple[str, ...] | None = None) -> str:
             parts.append(f"≥ {num(f.min)}{u}")
         if f.max is not None:
             parts.append(f"≤ {num(f.max)}{u}")
+        if f.below is not None:
+            parts.append(f"< {num(f.below)}{u}")
         return ", ".join(parts)
 
     def rows(sub: dict, raw, prefix: str, in_array: bool):

@@ -21,12 +21,30 @@ __all__ = [
 ]
 
 
+def _umask() -> int:
+    """The process's umask (read from /proc where it can be: setting it to read it races other threads)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def atomic_write(path: str | os.PathLike, write, *, binary: bool = False) -> None:
-    """Write a file atomically: ``write(f)`` into a temp file in the same folder, fsync, rename."""
+    """Write a file atomically: ``write(f)`` into a temp file in the same folder, fsync, rename.
+
+    The file gets the mode any new file gets (0666 less the user's umask), not the temp file's 0600.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix="." + path.name + ".", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb" if binary else "w") as f:
             write(f)
             f.flush()

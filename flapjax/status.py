@@ -10,7 +10,7 @@ import enum
 
 import jax.numpy as jnp
 
-__all__ = ["Status", "status_names", "count_status", "combine", "cut_runs"]
+__all__ = ["Status", "CAUSES", "status_names", "count_status", "combine", "cut_runs", "recovery_text"]
 
 
 class Status(enum.IntEnum):
@@ -22,6 +22,30 @@ class Status(enum.IntEnum):
     UNSTABLE = 3  # diverged, non-finite, or not stabilisable
     INFEASIBLE = 4  # constraints cannot be met / geometry does not assemble
     CANNOT_HOVER = 5  # hover needs more than the motor's voltage limit (flapjax.vehicle)
+
+
+CAUSES = {
+    Status.OK: "",
+    Status.NOT_CONVERGED: "the iteration did not converge",
+    Status.MAX_STEPS: "the ODE solver failed (its step limit, or a failed step)",
+    Status.UNSTABLE: "the solution diverged or is not finite",
+    Status.INFEASIBLE: "the constraints cannot be met",
+    Status.CANNOT_HOVER: "hover needs more than the motor's voltage limit",
+}
+"""What each status means, in words (a summary's or headline's ``cause`` starts from it)."""
+
+
+def recovery_text(r: dict, wingbeats: int) -> str:
+    """A closed-loop recovery in words for a headline: ``"12 beats to 1 %"``, or why it did not recover.
+
+    Arguments:
+        r: a recovery entry (``wingbeats_to_1pct``: ``None`` when not recovered; ``status``).
+        wingbeats: the wingbeats simulated.
+    """
+    n = r.get("wingbeats_to_1pct")
+    if n is not None and r.get("status", "ok") == "ok":
+        return f"{n} beats to 1 %"
+    return f"did not recover to 1 % in {wingbeats} beats ({r.get('status', 'not_recovered')})"
 
 
 def status_names(codes) -> list[str]:

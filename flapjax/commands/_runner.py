@@ -5,10 +5,10 @@ from __future__ import annotations
 import sys
 
 
-def add_study_arguments(p, kind: str, default: str) -> None:
-    """The arguments every study command takes."""
+def add_study_arguments(p, kind: str, default: str, config_help: str | None = None) -> None:
+    """The arguments every study command takes (``config_help``: CONFIG's help, if not the plain one)."""
     p.add_argument("config", nargs="?", default=None, metavar="CONFIG",
-                   help=f"TOML merged over the shipped {default} (default: that file alone)")
+                   help=config_help or f"TOML merged over the shipped {default} (default: that file alone)")
     p.add_argument("--out", default=None, metavar="DIR", help="output folder (default: a fresh results/<command>-<time>)")
     p.add_argument("--overwrite", action="store_true", help="replace a finished run in --out")
     p.add_argument("--allow-failures", action="store_true", help="exit 0 even if the study's status is not ok")
@@ -62,9 +62,9 @@ def run_study(args, command: str, kind: str | None, run, overrides: dict | None 
 
 def design_kind(path) -> str:
     """The design kind of the config at ``path``, detected from its tables (``None``: ``design``)."""
-    from .. import config as C
+    from ..design._study import design_kind as kind_of
 
-    return C.detect_kind(C.load_toml(path), path, among=design_kinds()) if path else "design"
+    return kind_of(path)
 
 
 def design_kinds() -> tuple[str, ...]:

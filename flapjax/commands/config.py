@@ -33,5 +33,16 @@ def run(args) -> int:
         name = C.detect_kind(C.load_toml(args.config), args.config)
     cfg = C.load(name, args.config)
     print(json.dumps(jsonable(cfg.values), indent=2))
-    info(f"config show: resolved as a `flapjax {name}` config")
+    info(f"config show: resolved as a {name} config; run it with {' or '.join(runs(name))}")
     return 0
+
+
+def runs(kind: str) -> list[str]:
+    """The commands that run a config of this kind (``flapjax <kind>``, and ``flapjax design`` for a design kind)."""
+    from .. import config as C
+    from ._parser import COMMANDS
+
+    out = [f"`flapjax {kind}`"] if kind in COMMANDS else []
+    if C.get_kind(kind).design and kind != "design":
+        out.append("`flapjax design`")
+    return out

@@ -296,10 +296,12 @@ def run(config=None):
             "jacobians": count_status([int(st)]),
         },
     })
+    from ..status import recovery_text
+
     pr = next(r for r in recovery if r["perturbation"] == "pitch")
     headline = (f"control: {status}  rho {rho0:.4f} -> {wd.spectral_radius:.4f} ({res.evaluations} evals, "
                 f"{res.wall_s:.1f} s); Nelder-Mead {nm['spectral_radius']:.4f} ({nm['evaluations']} evals, "
-                f"{nm['wall_s']:.1f} s); pitch: {pr['wingbeats_to_1pct']} beats to 1 %, "
+                f"{nm['wall_s']:.1f} s); pitch: {recovery_text(pr, max(int(rc['wingbeats']), 5))}, "
                 f"max |dT|/T {100 * pr['max_period_change']:.2f} %")
     return Study(kind="control", title="flapjax control: per-wingbeat LQR of the hover model (Vejdani et al. 2022)",
                  summary=summary, config=cfg_obj, status=status, headline=headline,

@@ -24,7 +24,16 @@ from ._results import check_named_sensitivities, named_sensitivities, physical_c
 from ._sweep import evaluate_designs, expand, feasible_mask, pareto_mask
 from ._vehicle import get_values
 
-__all__ = ["run"]
+__all__ = ["run", "design_kind", "STUDIES", "DESIGN_HINT"]
+
+STUDIES = {"design": ("flapjax.design._study", "_run_actuator"),
+           "vehicle_design": ("flapjax.design", "run_vehicle_design"),
+           "linkage": ("flapjax.linkage", "run"), "control": ("flapjax.control", "run")}
+"""The study of each design kind (``flapjax design`` and :func:`run`): kind -> (module, function)."""
+
+DESIGN_HINT = ("flapjax design takes one kind's tables: start from configs/design.toml (resonant actuator), "
+               "configs/vehicle_design.toml (vehicle), configs/linkage.toml or configs/control.toml")
+"""What a design config whose kind cannot be told is advised (each file it names is one such config)."""
 
 _SWEPT = ("lift_mean_N", "efficiency", "power_electrical_W", "power_aero_W", "amplitude_rad", "velocity_amplitude_rad_s",
           "current_peak_A", "frequency_hz", "natural_frequency_hz")
@@ -139,8 +148,56 @@ def _sweep(cfg: DesignConfig, study: Study, out) -> tuple[list[str], int]:
     return [line], int((~ok).sum())
 
 
+def design_kind(config) -> str:
+    """The design kind of a config (:data:`STUDIES`): a :class:`~flapjax.config.Config`'s own, a
+    :class:`DesignConfig`'s ``"design"``, and for a path or a raw dict the kind its tables name among the
+    design kinds (:func:`flapjax.config.detect_kind`), the resonant actuator's ``"design"`` wherever its schema
+    knows every key (``None`` and ``{}`` too)."""
+    from .. import config as C
+
+    if isinstance(config, C.Config):
+        return config.kind
+    if config is None or isinstance(config, DesignConfig) or (isinstance(config, dict) and not config):
+        return "design"
+    raw, file = (config, "<dict>") if isinstance(config, dict) else (C.load_toml(config), config)
+    own = C.get_kind("design")
+    if raw and set(raw) <= set(own.tables) and not C._unknown(raw, own.get_schema()):
+        return "design"  # tables and keys that the resonant actuator's design knows (others may too): its own kind
+    return C.detect_kind(raw, file, among=tuple(STUDIES), hint=DESIGN_HINT)
+
+
 def run(config=None, *, out=None) -> Study:
-    """Run a design config: the ``[design]`` optimum and checks, and/or the ``[sweep]`` designs.
+    """Run a design config of any design kind (as ``flapjax design`` does): the resonant actuator's
+    ``[design]`` and ``[sweep]`` (:func:`_run_actuator`), the vehicle co-design
+    (:func:`~flapjax.design.run_vehicle_design`), the linkage or the LQR-weight design.
+
+    Arguments:
+        config: a :class:`flapjax.config.Config` of a design kind, a path, a raw dict (its kind told
+            by its tables: :func:`design_kind`), or ``None`` (the shipped ``configs/design.toml``).
+        out: the output folder, where a sweep keeps its resumable chunks (``None``: in memory).
+
+    Returns:
+        A :class:`flapjax.study.Study`.
+    """
+    import importlib
+
+    from .. import config as C
+
+    kind = design_kind(config)
+    if kind == "design":
+        return _run_actuator(config, out=out)
+    module, name = STUDIES[kind]
+    if not isinstance(config, C.Config):
+        config = C.resolve(kind, config)
+    study = getattr(importlib.import_module(module), name)
+    return study(config, out=out) if getattr(study, "takes_out", False) else study(config)
+
+
+run.takes_out = True
+
+
+def _run_actuator(config=None, *, out=None) -> Study:
+    """Run a resonant-actuator design config: the ``[design]`` optimum and checks, and/or the ``[sweep]`` designs.
 
     Arguments:
         config: a :class:`flapjax.config.Config` of kind ``"design"``, a path, a raw dict, or
@@ -174,4 +231,4 @@ def run(config=None, *, out=None) -> Study:
     return study
 
 
-run.takes_out = True
+_run_actuator.takes_out = True

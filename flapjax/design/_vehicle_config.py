@@ -10,6 +10,7 @@ a variable left out or given as ``[]`` (or the frequency, by default) stays at t
 from __future__ import annotations
 
 from ..config import ConfigError, Field, Kind, load
+from ..vehicle._config import MAX_STEPS_PER_PERIOD
 from ._config import PathTable, _check_sweep
 
 __all__ = ["VEHICLE_DESIGN_SCHEMA", "VEHICLE_SWEEP_SCHEMA", "KIND", "load_vehicle_design_config"]
@@ -22,13 +23,13 @@ VEHICLE_DESIGN_SCHEMA = {
     "starts": Field(int, 1, min=1, max=64, doc="multi-start count (start 0: the sequential design)"),
     "seed": Field(int, 0, min=0, doc="seed of the random starts"),
     "start_spread": Field(float, 0.15, positive=True, doc="std of the starts around the base (box coordinates)"),
-    "outer": Field(int, 3, min=1, doc="augmented-Lagrangian multiplier updates"),
-    "inner": Field(int, 8, min=1, doc="L-BFGS iterations per update"),
-    "steps": Field(int, 100, positive=True, doc="Tsit5 steps per period of the design model (its base cycle is solved on it too)"),
-    "samples": Field(int, 48, min=4, doc="samples per cycle for the stroke and current peaks"),
-    "blade_elements": Field(int, 4, min=1, doc="blade elements per wing of the design model (replaces aero.n_segments)"),
-    "random_starts": Field(int, 0, min=0, doc="the 'no better start' check: solves from this many random starts"),
-    "derivative_free_evaluations": Field(int, 30, min=0,
+    "outer": Field(int, 3, min=1, max=100, doc="augmented-Lagrangian multiplier updates"),
+    "inner": Field(int, 8, min=1, max=1000, doc="L-BFGS iterations per update"),
+    "steps": Field(int, 100, positive=True, max=MAX_STEPS_PER_PERIOD, doc="Tsit5 steps per period of the design model (its base cycle is solved on it too)"),
+    "samples": Field(int, 48, min=4, max=100_000, doc="samples per cycle for the stroke and current peaks"),
+    "blade_elements": Field(int, 4, min=1, max=200, doc="blade elements per wing of the design model (replaces aero.n_segments)"),
+    "random_starts": Field(int, 0, min=0, max=1024, doc="the 'no better start' check: solves from this many random starts"),
+    "derivative_free_evaluations": Field(int, 30, min=0, max=100_000,
                                          doc="Nelder-Mead evaluation cap (0: the co-design's wall time / evaluation time)"),
     "check_sensitivities": Field(bool, False, doc="central differences of the re-solved optimum for the sensitivities "
                                                   "of check_parameters (needs a verified polish)"),
@@ -39,7 +40,7 @@ VEHICLE_DESIGN_SCHEMA = {
     "polish": Field(bool, False, doc="KKT polish of the optimum: chord Newton on central differences of the exact "
                                      "gradients (2n gradient evaluations, then a few per round; on in the shipped "
                                      "direct-drive co-design, not yet measured on the four-bar)"),
-    "polish_steps": Field(int, 12, min=1, doc="chord Newton steps per active-set round of the polish"),
+    "polish_steps": Field(int, 12, min=1, max=200, doc="chord Newton steps per active-set round of the polish"),
     "kkt_tol": Field(float, 1e-9, positive=True, doc="KKT residual the polish must reach to verify (scaled units)"),
     "log_weight_bound": Field(float, 3.0, positive=True, doc="box |log w| <= this for the LQR weight groups"),
     "weights": Field(bool, True, doc="the LQR weight groups are variables (false: identity weights)"),

@@ -297,7 +297,8 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
         return Study(kind="design", title=f"flapjax design (vehicle): {cfg.file}", config=cfg, status="base_cycle_failed",
                      summary={"problem": {"kind": "vehicle"}, "status": "base_cycle_failed",
                               "base_cycle_residual": lc["periodicity_residual"]},
-                     headline=f"vehicle co-design: the base vehicle's limit cycle did not converge ({lc['status']})")
+                     headline=f"vehicle co-design: base_cycle_failed: the base vehicle's limit cycle did not converge "
+                              f"({_status_name(lc['status'])}, periodicity residual {lc['periodicity_residual']:.1e})")
     info(f"flapjax design (vehicle): min hover power over {', '.join(problem.variables)} "
          f"({s['starts']} starts, {steps} steps, {s['blade_elements']} blade elements)")
     sweep_only = _sweep_only(c)
@@ -413,7 +414,7 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
     ok_exact = all(e["satisfied"] for n, e in constraints.items() if not n.startswith("bound:"))
     status = res.status if res.status != "ok" else ("ok" if ok_exact and hover["periodicity_residual"] <= 1e-9
                                                     else "infeasible")
-    saved = (seq["objective"] - res.objective) / seq["objective"]
+    change = (res.objective - seq["objective"]) / seq["objective"]  # the README's sign: a power cut is negative
     wall = time.perf_counter() - t_all
     summary = {
         "problem": {"kind": "vehicle", "drive": c["drive"]["kind"], "objective": "min_power", "frequency_hz": f0,
@@ -429,8 +430,9 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
         "sensitivity_check": check, "evaluations": res.evaluations, "wall_s": wall, "solve_wall_s": res.wall_s,
         "compile_s": res.compile_s, "status": status, "verified": res.verified, "optimum": info_opt, "hover": hover,
         "baseline_sequential": seq, "baseline_derivative_free": dfree, "random_starts": rstarts,
-        "power_saved_vs_sequential": saved,
-        "power_saved_vs_derivative_free": (dfree["objective"] - res.objective) / dfree["objective"],
+        "power_change_vs_sequential": change,
+        "power_change_vs_derivative_free": (res.objective - dfree["objective"]) / dfree["objective"],
+        "cause": None if status == "ok" else failure(status, constraints, hover, res),
         "starts": res.starts,
     }
     study = Study(kind="design", title=f"flapjax design (vehicle co-design): {cfg.file}", summary=summary, config=cfg,
@@ -444,9 +446,43 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
     if sweep is not None:
         _attach_sweep(study, sweep)
     active = [n for n, e in constraints.items() if e.get("active")]
-    study.headline = (f"vehicle co-design: {res.objective:.5g} W (sequential {seq['objective']:.5g} W, {100 * saved:+.2f} %; "
-                      f"derivative-free {dfree['objective']:.5g} W) [{status}]; active: {', '.join(active) or 'none'}")
+    study.headline = headline(status, summary["cause"], res.objective, seq, dfree["objective"], active)
     return study
 
 
 run_vehicle_design.takes_out = True
+
+
+def _status_name(code) -> str:
+    from ..status import Status
+
+    return Status(int(code)).name.lower() if isinstance(code, (int, np.integer)) else str(code)
+
+
+def failure(status: str, constraints: dict, hover: dict, res) -> str:
+    """Why a co-design is not ok, in words: each violated limit (value > limit), a hover residual above 1e-9,
+    or the solver's status."""
+    why = [f"{n} {e['value']:.4g} > limit {e['limit']:.4g}" for n, e in constraints.items()
+           if not n.startswith("bound:") and not e["satisfied"]]
+    if not hover["periodicity_residual"] <= 1e-9:
+        why.append(f"hover residual {hover['periodicity_residual']:.1e} > 1e-9")
+    if res.status != "ok":
+        why.insert(0, f"the solver's status is {res.status}")
+    return "; ".join(why) or status
+
+
+def signed_percent(x: float) -> str:
+    """A relative change as the README writes it: ``−36.1 %`` (a true minus sign), ``+2.0 %``."""
+    return f"{100 * x:+.1f} %".replace("-", "\u2212")
+
+
+def headline(status: str, cause, power: float, seq: dict, dfree_power: float, active: list) -> str:
+    """The co-design's line: the power and its change against the sequential design where the design is ok;
+    otherwise the status and what failed, never a change (an infeasible design saves nothing)."""
+    if status != "ok":
+        return (f"vehicle co-design: {status}: {cause}; no design (last iterate {power:.5g} W, sequential "
+                f"{seq['objective']:.5g} W)")
+    change = (power - seq["objective"]) / seq["objective"]
+    note = "" if seq.get("feasible", True) else ", itself infeasible"
+    return (f"vehicle co-design: {power:.5g} W ({signed_percent(change)} against the sequential design's "
+            f"{seq['objective']:.5g} W{note}; derivative-free {dfree_power:.5g} W); active: {', '.join(active) or 'none'}")

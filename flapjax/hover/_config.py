@@ -35,7 +35,7 @@ SCHEMA = {
     },
     "aero": {
         "air_density": Field(float, 1.2, unit="kg/m**3", positive=True, doc="rho (Table 1)"),
-        "n_segments": Field(int, 10, positive=True, doc="blade elements per wing (Sec. 3.1)"),
+        "n_segments": Field(int, 10, positive=True, max=200, doc="blade elements per wing (Sec. 3.1)"),
         "gravity": Field(float, 9.81, unit="m/s**2", nonnegative=True, doc="gravitational acceleration"),
     },
     "limit_cycle": {
@@ -46,14 +46,14 @@ SCHEMA = {
         "upstroke_bias": Field(float, 0.5, min=0.05, max=0.95, doc="t_3 / (t_3 + t_4) (held or optimised)"),
         "downstroke_bias_guess": Field(float, 0.5, min=0.05, max=0.95, doc="t_1 / (t_1 + t_2), initial"),
         "fraction_bounds": Field(list, [0.35, 0.65], min=0.05, max=0.95, doc="box for optimised fractions"),
-        "segments_per_interval": Field(int, 1, positive=True, doc="shooting segments per sub-interval (M = 6 k)"),
-        "steps": Field(int, 12, positive=True, doc="Tsit5 steps per shooting segment"),
-        "max_iterations": Field(int, 40, positive=True, doc="Newton iterations"),
-        "outer_iterations": Field(int, 8, nonnegative=True,
+        "segments_per_interval": Field(int, 1, positive=True, max=100, doc="shooting segments per sub-interval (M = 6 k)"),
+        "steps": Field(int, 12, positive=True, max=2000, doc="Tsit5 steps per shooting segment"),
+        "max_iterations": Field(int, 40, positive=True, max=1000, doc="Newton iterations"),
+        "outer_iterations": Field(int, 8, nonnegative=True, max=10_000,
                                   doc="L-BFGS iterations of min_power / min_frequency (flapjax.optimize)"),
     },
     "output": {
-        "points_per_interval": Field(int, 40, positive=True, doc="plot samples per kinematic sub-interval"),
+        "points_per_interval": Field(int, 40, positive=True, max=10_000, doc="plot samples per kinematic sub-interval"),
     },
 }
 """The ``hover`` kind's schema: the tables of ``configs/vejdani2022.toml`` (Vejdani et al. Table 1)."""

@@ -52,7 +52,7 @@ def run(config=None) -> Study:
 
     from ..config import resolve
     from ..progress import debug, stages
-    from ..status import Status
+    from ..status import CAUSES, Status
     from ._config import params_from_config, shape_guess
     from ._limit_cycle import find_limit_cycle, floquet
     from ._poincare import cycle_means, simulate_cycle
@@ -119,6 +119,12 @@ def run(config=None) -> Study:
     headline = (f"hover: {status}  f = {1 / T:.3f} Hz  residual = {lc.periodicity_residual:.2e}  "
                 f"F_z/W = {float(cm['mean_force_N'][2]) / float(p.weight):.9f}  P = {summary['mean_power_W']:.4f} W  "
                 f"max |lambda| = {summary['max_floquet_modulus_non_neutral']:.4f}")
+    summary["cause"] = None
+    if status != "ok":  # no limit cycle: its cause, and no figure or headline numbers presented as results
+        res = lc.periodicity_residual
+        summary["cause"] = (f"no limit cycle: {CAUSES[Status(lc.status)]} ({lc.iterations} Newton iterations, "
+                            + (f"periodicity residual {res:.1e})" if np.isfinite(res) else "the iterate is not finite)"))
+        headline, figures = f"hover: {status}: {summary['cause']}", {}
     return Study(kind="hover", title="flapjax hover: 3D hovering limit cycle (Vejdani et al. 2022)", summary=summary,
                  config=cfg, status=status, headline=headline, files={"jacobians.json": jac}, figures=figures,
                  readme=dict(README_FILES), exempt=("floquet_multipliers", "max_floquet_modulus_non_neutral"),

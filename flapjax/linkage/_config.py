@@ -38,7 +38,7 @@ SCHEMA = {
         "outer_iterations": Field(int, 8, min=1, max=100, doc="augmented-Lagrangian updates"),
         "inner_iterations": Field(int, 40, min=1, max=1000, doc="L-BFGS iterations per update"),
         "baseline": Field(bool, True, doc="run the Nelder-Mead baseline"),
-        "baseline_maxfev": Field(int, 4000, min=10, doc="baseline evaluations per start (at most)"),
+        "baseline_maxfev": Field(int, 4000, min=10, max=10_000_000, doc="baseline evaluations per start (at most)"),
     },
     "plot": {
         "motor_speeds_hz": Field(list, [10.0, 15.0, 20.0], unit="Hz", positive=True,

@@ -8,12 +8,18 @@ Every default is written in its key's config unit (``unit``); values are SI insi
 from __future__ import annotations
 
 import dataclasses
+import math
 
 from ..config import Config, ConfigError, Field, Kind, deep_merge, load
 from ..control._config import _TABLES as _CONTROL
 from ..linkage._config import SCHEMA as _LINKAGE
 
 __all__ = ["VEHICLE_SCHEMA", "KIND", "load_config", "vehicle_params_from_config"]
+
+
+MAX_STEPS_PER_PERIOD = 4000
+"""The most Tsit5 steps per period a config may ask for (25 times the shipped 160; a wingbeat's cost grows
+linearly with them, and each Newton iteration integrates 17 wingbeats)."""
 
 
 def _reuse(table: dict, **defaults) -> dict:
@@ -61,12 +67,15 @@ _TABLES = {
     },
     "spring": {
         "stiffness": Field(float, 5.83e-3, unit="N*m/rad", nonnegative=True, doc="torsion spring K_s on the stroke"),
-        "rest_angle": Field(float, 0.0, unit="deg", si="rad", doc="spring rest stroke angle"),
+        "rest_angle": Field(float, 0.0, unit="deg", si="rad", min=-math.pi, max=math.pi,
+                            doc="spring rest stroke angle, within [-180, 180] deg"),
     },
     "stops": {
-        "angle": Field(float, 85.0, unit="deg", si="rad", positive=True, doc="stroke stops at +-angle"),
+        "angle": Field(float, 85.0, unit="deg", si="rad", positive=True, below=math.pi,
+                       doc="stroke stops at +-angle, within (0, 180) deg"),
         "stiffness": Field(float, 0.05, unit="N*m/rad", nonnegative=True, doc="contact stiffness (0: none)"),
-        "width": Field(float, 1.0, unit="deg", si="rad", positive=True, doc="smoothing width of the contact"),
+        "width": Field(float, 1.0, unit="deg", si="rad", positive=True, below=math.pi,
+                       doc="smoothing width of the contact"),
     },
     "fourbar": _reuse(_LINKAGE["linkage"], L1=5.0, L2=29.479, L3=6.8775, L4=30.0, gear_ratio=1.5),  # optimised, mm
     "waveform": {
@@ -75,16 +84,17 @@ _TABLES = {
         "split_cycle": Field(float, 0.5, min=0.1, max=0.9, doc="split-cycle sigma (held mean)"),
         "level_mean": Field(float, 3.5, unit="V", doc="levels: mean level (V_d + V_u) / 2 (initial guess)"),
         "level_split": Field(float, 1.0, unit="V", doc="levels: V_d - V_u (held)"),
-        "level_width": Field(float, 0.02, positive=True, doc="levels: tanh switch width / period"),
+        "level_width": Field(float, 0.02, positive=True, max=0.5, doc="levels: tanh switch width / period"),
         "level_count": Field(int, 2, choices=(2, 4, 6, 8, 10, 12),
                              doc="levels: voltage levels per motor and wingbeat (half per stroke; hover uses one per half)"),
         "pitch_width": Field(float, 20.0, unit="rad/s", positive=True,
                              doc="passive pitch switch width w in tanh(phi_dot / w) (~0.14 of the peak stroke rate)"),
-        "steps": Field(int, 160, positive=True, doc="Tsit5 steps per period"),
-        "settle": Field(int, 30, positive=True, doc="clamped periods for the initial guess"),
+        "steps": Field(int, 160, positive=True, max=MAX_STEPS_PER_PERIOD,
+                       doc="Tsit5 steps per period (a run's time grows with it)"),
+        "settle": Field(int, 30, positive=True, max=1000, doc="clamped periods for the initial guess"),
     },
     "limit_cycle": {
-        "max_iterations": Field(int, 40, positive=True, doc="Newton iterations"),
+        "max_iterations": Field(int, 40, positive=True, max=1000, doc="Newton iterations"),
         "tolerance": Field(float, 1e-11, positive=True, doc="Newton rtol = atol on the scaled residual"),
     },
     "lqr": {
@@ -96,13 +106,15 @@ _TABLES = {
                                    doc="|T_k / T - 1| <= this in the closed loop (with period_input)"),
     },
     "recovery": {
-        "wingbeats": Field(int, 40, positive=True, doc="closed-loop wingbeats per perturbation"),
-        "pitch": Field(float, 5.0, unit="deg", si="rad", doc="nose-down pitch perturbation"),
-        "roll": Field(float, 5.0, unit="deg", si="rad", doc="roll perturbation"),
-        "altitude": Field(float, 10.0, unit="mm", si="m", doc="altitude offset"),
+        "wingbeats": Field(int, 40, positive=True, max=10_000, doc="closed-loop wingbeats per perturbation"),
+        "pitch": Field(float, 5.0, unit="deg", si="rad", min=-math.pi / 2, max=math.pi / 2,
+                       doc="nose-down pitch perturbation, within [-90, 90] deg"),
+        "roll": Field(float, 5.0, unit="deg", si="rad", min=-math.pi / 2, max=math.pi / 2,
+                      doc="roll perturbation, within [-90, 90] deg"),
+        "altitude": Field(float, 10.0, unit="mm", si="m", min=-1.0, max=1.0, doc="altitude offset, within +-1 m"),
     },
     "output": {
-        "samples": Field(int, 400, positive=True, doc="plot samples per wingbeat"),
+        "samples": Field(int, 400, positive=True, max=100_000, doc="plot samples per wingbeat"),
     },
 }
 

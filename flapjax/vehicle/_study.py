@@ -120,24 +120,17 @@ def run(config=None) -> Study:
                                  max_voltage_change_V=met["max_voltage_change_V"], saturated=met["saturated"],
                                  saturated_beats=met["saturated_beats"], final_error=met["final_error"],
                                  final_offset=float(sims[i]["y"][-1, idx] - lc.y_star[idx]),
-                                 status=Status(sims[i]["status"]).name.lower()))
+                                 status=met["status"] if lc.status == Status.OK else "cannot_hover"))
             runs[name] = sims[i]
     bar.update(1)
     tr = lc.trajectory  # the limit cycle's dense pass (output.samples points), not computed twice
     bar.update(1)
     bar.close()
 
-    status_code = lc.status
-    if found and status_code == Status.OK:
-        if lqr["status"] != "ok":
-            status_code = Status.UNSTABLE
-        elif any(r["status"] != "ok" or r["wingbeats_to_1pct"] is None for r in recovery):
-            status_code = Status.NOT_CONVERGED
-    status = Status(status_code).name.lower()
+    status, cause = verdict(lc, lqr, recovery, c)
     pw = lc.power
     lam = fl["multipliers"] if fl is not None else np.array([])
-    summary = {
-        "drive": dr["kind"],
+    result = {
         "frequency_hz": lc.frequency_hz,
         "period_s": T,
         "u_star": lc.u_star,
@@ -185,24 +178,27 @@ def run(config=None) -> Study:
                           + (", 0.05 T for the period)" if with_T else ")"),
             "recovery": recovery,
         },
-        "status": status,
+    }
+    summary = {"drive": dr["kind"], "status": status, "cause": cause}
+    if found:  # a limit cycle (one that needs more than the voltage limit too): its quantities are results
+        summary.update(result)
+    else:  # none: what the solver stopped at is kept apart, so that nothing reads it as a result
+        summary["last_iterate"] = result
+    summary.update({
         "newton_iterations": lc.iterations,
         "steps": steps,
         "solve_time_s": solve_s,
         "status_counts": {"limit_cycle": {Status(lc.status).name.lower(): 1},
                           "recovery": {r["status"]: sum(1 for q in recovery if q["status"] == r["status"])
                                        for r in recovery}},
-    }
-    figures = {"wingbeat.png": functools.partial(plot_wingbeat, tr=tr, T=T),
-               "power_flow.png": functools.partial(plot_power_flow, power=pw)}
-    if runs:
-        figures["recovery.png"] = functools.partial(plot_recovery, runs=runs, y_star=lc.y_star)
-    pr = next((r for r in recovery if r["perturbation"] == "pitch"), None)
-    headline = (f"vehicle ({dr['kind']}): {status}  f = {lc.frequency_hz:.3f} Hz  V_peak = {lc.voltage_needed_V:.3f} V  "
-                f"stroke = {lc.stroke_amplitude_deg[0]:.1f} deg  residual = {lc.periodicity_residual:.1e}  "
-                f"P_el = {float(np.sum(pw['electrical'])):.3f} W"
-                + (f"  rho = {lqr['spectral_radius']:.4f}" if lqr else "")
-                + (f"  pitch: {pr['wingbeats_to_1pct']} beats to 1 %" if pr else ""))
+    })
+    figures = {}
+    if found:  # no figure of a cycle that was not found; no "recovery" of a vehicle that cannot hover
+        figures = {"wingbeat.png": functools.partial(plot_wingbeat, tr=tr, T=T),
+                   "power_flow.png": functools.partial(plot_power_flow, power=pw)}
+        if runs and lc.status == Status.OK:
+            figures["recovery.png"] = functools.partial(plot_recovery, runs=runs, y_star=lc.y_star)
+    headline = _headline(dr["kind"], status, cause, lc, lqr, recovery, int(c["recovery"]["wingbeats"]))
     return Study(kind="vehicle", title="flapjax vehicle: motor-driven hovering robot", summary=summary, config=cfg,
                  status=status, headline=headline, figures=figures, readme=dict(README_FILES),
                  files={"jacobians.json": {"dP_dy": fl["A"], "dP_du": fl["B"], "dP_dT": fl["B_period"],
@@ -211,3 +207,60 @@ def run(config=None) -> Study:
                  exempt=("floquet_multipliers", "lqr", "floquet_neutral"),
                  data={"limit_cycle": lc, "floquet": fl, "lqr": lqr, "recoveries": runs, "trajectory": tr,
                        "params": p})
+
+
+def verdict(lc, lqr, recovery: list, values: dict) -> tuple[str, str | None]:
+    """The study's status and its cause in words (``None`` when ok).
+
+    The limit cycle's status first (the ODE solver failed, Newton did not converge, hover needs more than the
+    voltage limit), then the LQR's (not stabilising), then the recoveries' (one that did not reach 1 %).
+
+    Arguments:
+        lc: the :class:`~flapjax.vehicle.VehicleLimitCycle`; lqr: :func:`~flapjax.vehicle.vehicle_lqr`'s dict or
+            ``None``; recovery: the recovery entries; values: the resolved config's values.
+    """
+    from ..status import CAUSES, Status, recovery_text
+
+    st = Status(lc.status)
+    steps, stop = int(values["waveform"]["steps"]), float(np.degrees(values["stops"]["angle"]))
+    if st == Status.MAX_STEPS:
+        return "max_steps", (f"no limit cycle: {CAUSES[st]} on a wingbeat (Tsit5, waveform.steps = {steps} fixed "
+                             f"steps per period, stops at +-{stop:g} deg); no multipliers, LQR or recoveries")
+    if st == Status.NOT_CONVERGED:
+        r = lc.periodicity_residual
+        why = f"periodicity residual {r:.1e} > 1e-9" if np.isfinite(r) else "the iterate is not finite"
+        return "not_converged", (f"no limit cycle: Newton did not converge in {lc.iterations} iterations ({why}); "
+                                 "no multipliers, LQR or recoveries")
+    if st == Status.CANNOT_HOVER:
+        return "cannot_hover", (f"cannot hover: needs {lc.voltage_needed_V:.2f} V > {lc.voltage_max_V:g} V limit "
+                                "(motor.voltage_max)")
+    if st != Status.OK:
+        return st.name.lower(), f"no limit cycle: {CAUSES[st]}"
+    if lqr is None or lqr["status"] != "ok":
+        rho = None if lqr is None else lqr.get("spectral_radius")
+        shown = f"{rho:.4f}" if rho is not None and np.isfinite(rho) else "not finite"
+        return "unstable", (f"the LQR does not stabilise the hover (closed-loop spectral radius {shown}, "
+                            f"{lqr['status'] if lqr else 'not run'}); no recoveries")
+    wingbeats = int(values["recovery"]["wingbeats"])
+    bad = [f"{r['perturbation']} {recovery_text(r, wingbeats)}" for r in recovery if r["status"] != "ok"]
+    if bad:
+        return "not_converged", "; ".join(bad)
+    return "ok", None
+
+
+def _headline(drive: str, status: str, cause, lc, lqr, recovery: list, wingbeats: int) -> str:
+    """The line ``flapjax vehicle`` prints: the failure and its cause first, the results only where there are some."""
+    from ..status import Status, recovery_text
+
+    if lc.status not in (Status.OK, Status.CANNOT_HOVER):
+        return f"vehicle ({drive}): {status}: {cause}"
+    cycle = (f"f = {lc.frequency_hz:.3f} Hz  V_peak = {lc.voltage_needed_V:.3f} V  "
+             f"stroke = {lc.stroke_amplitude_deg[0]:.1f} deg  residual = {lc.periodicity_residual:.1e}  "
+             f"P_el = {float(np.sum(lc.power['electrical'])):.3f} W")
+    if lc.status == Status.CANNOT_HOVER:
+        return f"vehicle ({drive}): {cause}; the cycle it would need: {cycle}"
+    pr = next((r for r in recovery if r["perturbation"] == "pitch"), None)
+    head = f"vehicle ({drive}): {status}" + (f" ({cause})" if cause else "")
+    return (f"{head}  {cycle}"
+            + (f"  rho = {lqr['spectral_radius']:.4f}" if lqr else "")
+            + (f"  pitch: {recovery_text(pr, wingbeats)}" if pr else ""))
