@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["run", "hover_from_summary", "plot_comparison"]
+__all__ = ["run", "hover_from_summary", "plot_comparison", "render_strip"]
 
 
 def hover_from_summary(path):
@@ -119,13 +119,17 @@ def run(config=None, *, hover=None, wingbeats: int = 1, steps: int = 2000, sampl
     status = "ok" if ok else ("hover_" + Status(hover_status).name.lower() if hover_status != Status.OK
                               else Status(sim["status"]).name.lower())
     mjcf = to_mjcf(p, stops="force", timestep=T / steps, voltage_max=float(c["motor"]["voltage_max"]))
+    render = "not asked (no --out)"
     if out is not None:
         Path(out).mkdir(parents=True, exist_ok=True)
         (Path(out) / "vehicle.xml").write_text(mjcf)
+        picks = np.linspace(0, samples, 7).round().astype(int)[:-1]
+        render = render_strip(Path(out) / "frames.png", params=p, model=sim["model"],
+                              states=sim["y_saved"][picks]) or "frames.png"
     summary = dict(wingbeats=int(wingbeats), steps=int(steps), timestep_s=T / steps, period_s=T,
                    hover_from=str(hover) if hover is not None else "limit cycle solved on this config",
                    y_star=y_star, u_star=u_star, max_scaled_difference=diff, return_residual=ret,
-                   mean_force_N=sim["mean_force_N"], weight_N=W, force_error_rel=ferr, status=status)
+                   mean_force_N=sim["mean_force_N"], weight_N=W, force_error_rel=ferr, render=render, status=status)
     if rec is not None:
         summary["recovery"] = rec
     t = sim["t"]
@@ -143,11 +147,46 @@ def run(config=None, *, hover=None, wingbeats: int = 1, steps: int = 2000, sampl
                                                                          y_fj=y_fj)},
                  readme={"trajectory.csv": "MuJoCo's state (flapjax's coordinates, SI) at every sample",
                          "comparison.png": "the first wingbeat, MuJoCo (lines) against flapjax (markers)",
-                         "vehicle.xml": "the exported MJCF model (flapjax.vehicle.to_mjcf, stops='force')"},
+                         "vehicle.xml": "the exported MJCF model (flapjax.vehicle.to_mjcf, stops='force')",
+                         "frames.png": "MuJoCo's rendering at six instants of the first wingbeat (where a renderer is)"},
                  data=dict(sim=sim, y_flapjax=y_fj, mjcf=mjcf))
 
 
 run.takes_out = True
+
+
+def render_strip(path, *, params, model, states, size=(240, 240)):
+    """Render the vehicle at each flapjax state with MuJoCo's offscreen renderer and write the frames side by
+    side as one PNG (headless machines need ``MUJOCO_GL=egl`` or ``osmesa`` in the environment).
+
+    Returns:
+        ``None`` when written, else why not (no OpenGL context, ...).
+    """
+    import mujoco
+    from matplotlib.image import imsave
+
+    from ._runtime import to_mujoco_state
+
+    try:
+        r = mujoco.Renderer(model, size[0], size[1])
+    except Exception as e:  # noqa: BLE001 - any renderer failure means "no renderer here"
+        return f"no renderer ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); set MUJOCO_GL=egl or osmesa"
+    d = mujoco.MjData(model)
+    cam = mujoco.MjvCamera()
+    cam.distance, cam.elevation, cam.azimuth = 3.5 * float(params.body.wing_length), -30.0, 150.0
+    frames = []
+    try:
+        for y in states:
+            qpos, qvel = to_mujoco_state(params, y)
+            d.qpos[:], d.qvel[:] = np.asarray(qpos), np.asarray(qvel)
+            mujoco.mj_forward(model, d)
+            cam.lookat[:] = d.xpos[model.body("body").id]
+            r.update_scene(d, camera=cam)
+            frames.append(r.render().copy())
+    finally:
+        r.close()
+    imsave(path, np.concatenate(frames, axis=1))
+    return None
 
 
 def plot_comparison(path, *, t, y_mj, y_fj):

@@ -119,7 +119,11 @@ def to_mjcf(params: VehicleParams, *, stops: str = "limit", timestep: float = DE
              'density="0" viscosity="0">',
              '    <flag energy="enable" contact="disable"/>',
              "  </option>",
+             '  <visual><headlight ambient="0.4 0.4 0.4" diffuse="0.6 0.6 0.6"/></visual>',
+             '  <asset><texture name="sky" type="skybox" builtin="gradient" rgb1="1 1 1" rgb2="0.75 0.8 0.88" '
+             'width="64" height="64"/></asset>',
              "  <worldbody>",
+             '    <light name="sun" directional="true" pos="0 0 1" dir="0 0 -1" diffuse="0.5 0.5 0.5"/>',
              '    <body name="body" pos="0 0 0">']
     if not params.clamped:
         lines.append('      <freejoint name="root"/>')
@@ -149,7 +153,7 @@ def to_mjcf(params: VehicleParams, *, stops: str = "limit", timestep: float = DE
                   f'size="{_f(0.01 * S)}" mass="0" contype="0" conaffinity="0" rgba="0.2 0.2 0.2 1"/>',
                   f'        <geom name="planform_{side}" type="box" pos="{_v(0, sgn * S / 2, -c / 2)}" '
                   f'size="{_v(0.005 * c, S / 2, c / 2)}" mass="0" contype="0" conaffinity="0" '
-                  'rgba="0.8 0.85 0.95 0.6"/>',
+                  'rgba="0.55 0.65 0.85 0.8"/>',
                   "      </body>"]
         target = f'joint="stroke_{side}"'
         if fourbar:
