@@ -1,5 +1,5 @@
 """``flapjax vehicle``: the motor-driven vehicle's hovering limit cycle, Floquet multipliers and full-state
-LQR (issue 13): :func:`flapjax.vehicle.run` on the config, saved into ``--out``."""
+LQR: :func:`flapjax.vehicle.run` on the config, saved into ``--out``."""
 
 from ._runner import study_command
 

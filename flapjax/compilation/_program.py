@@ -23,7 +23,7 @@ _WHAT: dict = {}  # label -> what the program computes, in words (progress notic
 FAST_COMPILE = {"xla_cpu_use_fusion_emitters": False}
 """``compiler_options`` for programs made of one large model differentiated through an ODE loop, or run only
 a few times: XLA:CPU's classic emitters instead of its fusion emitters. Measured on the vehicle's wingbeat
-programs (quick co-design settings, 2 cores, 2026-12-22): the root step compiles in 5.0 s instead of 8.9 s
+programs (quick co-design settings, 2 cores): the root step compiles in 5.0 s instead of 8.9 s
 and runs in 0.07 s instead of 0.13 s; its second-derivative program compiles in 15.0 s instead of 17.3 s
 and runs as fast (0.29 s). Ignored off the CPU."""
 

@@ -1,4 +1,4 @@
-"""Vehicle co-design (issue 14): spring, gear, wing, link ratios and LQR weights of the motor-driven vehicle
+"""Vehicle co-design: spring, gear, wing, link ratios and LQR weights of the motor-driven vehicle
 (direct drive or crank-driven four-bar) in one problem on the optimisation core.
 
 :class:`VehicleDesignProblem` is an :class:`flapjax.optimize.AbstractProblem` over the motor-driven

@@ -1,5 +1,5 @@
 """The vehicle design sweep: many (K_s, N_g, span, chord, frequency) designs of the co-design's vehicle,
-each hovered, batched and sharded in resumable chunks (issue 14, "1,000-design vehicle sweep").
+each hovered, batched and sharded in resumable chunks.
 
 Every design is the co-design's vehicle (:meth:`flapjax.design.VehicleDesignProblem` setup: the same
 model, wing scaling and fixed parameters) at its physical variables. Per design:
@@ -150,9 +150,8 @@ def _spectral_radii(A, B, thetas):
     """Closed-loop spectral radius of every design [n] for every weight candidate [c]: (n, c).
 
     Its own program, one (design, candidate) pair after another (``lax.map``): a vmapped batch of DAREs
-    (the doubling iteration with LAPACK solves inside a while loop) wedged XLA:CPU's thread pool after a
-    few calls on 20 x 16 pairs (reproduced alone: all workers idle, the result never ready), the same
-    batch mapped ran 30 of 30 calls."""
+    (the doubling iteration with LAPACK solves inside a while loop) can stall XLA:CPU's thread pool
+    (:mod:`flapjax.linalg`; the history is in the development notes); mapped, it runs."""
     from ..control._weights import lqr_objective
     from ._vehicle_design import expand_weights
 

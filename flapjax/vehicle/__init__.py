@@ -1,4 +1,4 @@
-"""The vehicle: motors, gears, springs and linkages driving the hovering body (issue 13).
+"""The vehicle: motors, gears, springs and linkages driving the hovering body.
 
 Chain: drive trains (:class:`Drive`: :class:`flapjax.actuator.Motor`, :class:`flapjax.actuator.Gear`,
 friction, spring, stroke stops, and the map s -> phi, :class:`Direct` or :class:`FourBar`) ->

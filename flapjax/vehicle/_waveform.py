@@ -16,7 +16,7 @@ are the lift, pitch and yaw inputs of motor-driven hummingbird robots (seeds REA
 into n / 2 equal slots with V_1..V_{n/2}, the upstroke [sigma T, T) into n / 2 with the rest,
 switched by tanh ramps of width ``level_width`` T (periodic, smooth). n = 2 is
 [V_d, V_u, sigma]: V_d on the downstroke fraction and V_u on the upstroke. More levels give the
-controller a say in how the crank's speed varies within each stroke (issue 13: the four-bar's
+controller a say in how the crank's speed varies within each stroke (the four-bar's
 attitude authority); the hover itself keeps one level per half (:func:`flapjax.vehicle.controls_to_u`).
 
 The period T is given (free frequency is a shooting unknown of the caller).
