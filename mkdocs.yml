@@ -94,6 +94,7 @@ nav:
       - The vehicle: guide/vehicle.md
       - Co-design: guide/design.md
       - Vehicle co-design: guide/vehicle_design.md
+      - Take your design to MuJoCo: guide/mujoco.md
       - Configs, statuses, resumable runs: guide/configs.md
   - Reproducing the papers: papers.md
   - Gallery: gallery/index.md
@@ -103,6 +104,7 @@ nav:
       - flapjax.linkage: api/linkage.md
       - flapjax.hover: api/hover.md
       - flapjax.vehicle: api/vehicle.md
+      - flapjax.mujoco: api/mujoco.md
       - flapjax.orbit: api/orbit.md
       - flapjax.control: api/control.md
       - flapjax.design: api/design.md
