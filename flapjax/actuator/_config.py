@@ -144,7 +144,17 @@ def _grid(start, stop, step, file, key):
     if step > stop - start:
         raise ConfigError(file, key, f"step ({step:g} Hz) is larger than the range {start:g}-{stop:g} Hz")
     n = int(np.floor((stop - start) / step + 1e-9)) + 1
+    if n > MAX_FREQUENCIES:
+        least = (stop - start) / (MAX_FREQUENCIES - 1)
+        e = 10.0 ** (np.floor(np.log10(least)) - 2)
+        least = round(float(np.ceil(least / e) * e), 15)  # three digits, rounded up: a step that fits
+        raise ConfigError(file, key, f"step ({step:g} Hz) gives {n} frequencies over {start:g}-{stop:g} Hz; at most "
+                          f"{MAX_FREQUENCIES} (a step of at least {least:g} Hz)")
     return np.round(start + step * np.arange(n), 12)
+
+
+MAX_FREQUENCIES = 100_000
+"""The most frequencies a sweep's grid may hold (the shipped fine grid: 251)."""
 
 
 def _grids(fr: dict, file) -> tuple[np.ndarray, np.ndarray]:

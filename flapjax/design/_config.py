@@ -75,6 +75,8 @@ def _values(path, raw, file, key, units=None):
         n = raw["num"]
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise ConfigError(file, key + ".num", f"must be a positive integer, got {n!r}")
+        if n > 10_000_000:
+            raise ConfigError(file, key + ".num", f"must be <= 10000000 (as sweep.random_samples), got {n}")
         log = raw.get("log", False)
         if log and not (a > 0 and b > 0):
             raise ConfigError(file, key, "log spacing needs positive start and stop")

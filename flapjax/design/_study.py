@@ -76,7 +76,7 @@ def _optimise(cfg: DesignConfig, study: Study) -> list[str]:
         study.figures["landscape.png"] = lambda path: landscape(grid_arrays, res, path)
         study.readme["landscape.png"] = "objective over the 2-variable box, infeasible region hatched, gradient optimum"
     study.data.update(problem=problem, result=res, grid=grid_arrays)
-    lines = [f"objective {problem.objective}: {res.objective_initial:.6g} (config design) -> {res.objective:.6g} {unit}  [{res.status}]"]
+    lines = [objective_line(problem.objective, unit, res.status, res.objective_initial, res.objective)]
     lines += [f"  {v:32s} = {x:.6g}" for v, x in res.design.items()]
     lines += [f"  {c:32s} {e['value']:.6g} (limit {e['limit']:.6g} {e['unit']}){'  ACTIVE' if e['active'] else ''}"
               for c, e in constraints.items() if not c.startswith("bound:")]
@@ -88,6 +88,15 @@ def _optimise(cfg: DesignConfig, study: Study) -> list[str]:
     if check:
         lines.append(f"  sensitivities vs central differences: max rel. error {check['max_rel_error']:.1e} over {check['checked']} entries")
     return lines
+
+
+def objective_line(objective: str, unit: str, status: str, initial: float, optimum: float) -> str:
+    """The headline's first line: the objective from the config's design to the optimum, or, for a failed
+    design, its status and the last iterate (never headlined as an improvement)."""
+    if status == "ok":
+        return f"objective {objective}: {initial:.6g} (config design) -> {optimum:.6g} {unit}  [{status}]"
+    return (f"objective {objective}: {status}: no design (last iterate {optimum:.6g} {unit}; the config design "
+            f"{initial:.6g} {unit})")
 
 
 def _sweep(cfg: DesignConfig, study: Study, out) -> tuple[list[str], int]:

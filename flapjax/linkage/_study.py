@@ -131,7 +131,7 @@ def run(config=None) -> Study:
         "optimisation_history.png": functools.partial(_history, res, base, j_ref),
         "motor_profile.png": functools.partial(_motor, t, pd, mp),
     }
-    headline = (f"J_design {J0:.6g} -> {J:.6g} (stroke {summary['stroke_deg']:.4f} deg, status {status})")
+    headline = headline_line(status, J0, J, summary["stroke_deg"])
     return Study("linkage", TITLE, summary, cfg, status=status, headline=headline, tables=tables, figures=figures,
                  readme=README, exempt=("J_per_start", "baseline", "local_check", "starts"),
                  data={"problem": prob, "result": res, "baseline": base, "initial": lk0, "linkage": lk,
@@ -164,3 +164,12 @@ def _curves(lk0, lk, beta, t, t_seg, crank_angles, loads):
     mp = inverse_kinematics(lk, phi, pd, pdd, ds, wing_inertia=loads[0], aero_damping=loads[1], rotor_inertia=loads[2])
     return {"beta": beta, "initial": curves(lk0), "final": curves(lk), "stroke": st, "motor": mp, "phi": phi,
             "phi_dot": pd, "mu_range": transmission_angle_range(lk), "rocker_at": rocker_angle(lk, crank_angles)}
+
+
+def headline_line(status: str, J0: float, J: float, stroke_deg: float) -> str:
+    """The line ``flapjax linkage`` prints: J_design from the configured linkage to the design's, or, for a
+    failed design, its status and the last iterate (never headlined as an improvement)."""
+    if status == "ok":
+        return f"J_design {J0:.6g} -> {J:.6g} (stroke {stroke_deg:.4f} deg, status {status})"
+    return (f"linkage: {status}: no design (last iterate J_design {J:.6g}, stroke {stroke_deg:.4f} deg; the configured "
+            f"linkage {J0:.6g})")

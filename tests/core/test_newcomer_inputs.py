@@ -86,6 +86,19 @@ def test_huge_step_count_exits_2_at_once(tmp_path, command, text):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("start, stop, step", [(20.0, 45.0, 1e-7), (20.0, 45.0, 0.00025), (1.0, 1000.0, 0.001),
+                                             (30.0, 30.5, 1e-9)])
+def test_a_frequency_grid_too_fine_to_finish_is_refused_and_its_advice_works(tmp_path, start, stop, step):
+    f = tmp_path / "fine.toml"
+    f.write_text(f"[frequency]\nstart = {start}\nstop = {stop}\nstep = {step!r}\n")
+    with pytest.raises(C.ConfigError) as e:
+        C.load("sweep", f)
+    assert e.value.key == "frequency.step" and "at most 100000" in e.value.problem, str(e.value)
+    least = float(re.search(r"a step of at least ([0-9.e+-]+) Hz", e.value.problem).group(1))
+    f.write_text(f"[frequency]\nstart = {start}\nstop = {stop}\nstep = {least!r}\npaper_step = {stop - start}\n")
+    assert C.load("sweep", f).values["frequency"]["step"] == least  # the advice followed resolves
+
+
 # ----------------------------------------------------------------------------- statuses and headlines (items 2, 3)
 
 
@@ -163,6 +176,19 @@ def test_co_design_headline_sign_and_infeasible():
     assert "(+20.0 % against" in more, more
     bad = headline("infeasible", "spectral_radius 0.93 > limit 0.8", 1.9, {"objective": 2.848}, 2.2, [])
     assert bad.startswith("vehicle co-design: infeasible: spectral_radius 0.93 > limit 0.8") and "%" not in bad, bad
+
+
+def test_failed_linkage_and_actuator_designs_are_not_headlined_as_improvements():
+    from flapjax.design._study import objective_line
+    from flapjax.linkage._study import headline_line
+
+    assert objective_line("max_lift", "N", "ok", 0.05, 0.07) == \
+        "objective max_lift: 0.05 (config design) -> 0.07 N  [ok]"
+    bad = objective_line("max_lift", "N", "infeasible", 0.05, 0.07)
+    assert bad.startswith("objective max_lift: infeasible: no design") and "->" not in bad, bad
+    assert headline_line("ok", 2.0, 1.5, 140.0) == "J_design 2 -> 1.5 (stroke 140.0000 deg, status ok)"
+    bad = headline_line("infeasible", 2.0, 1.5, 120.0)
+    assert bad.startswith("linkage: infeasible: no design") and "->" not in bad, bad
 
 
 def _cli_vehicle(tmp_path, capsys, text):
@@ -273,6 +299,32 @@ def test_empty_design_file_suggests_files_that_work(tmp_path, capsys):
         shutil.copy(ROOT / "configs" / f"{stem}.toml", f)
         kind = design_kind(f)
         assert C.load(kind, f).kind == kind
+
+
+@pytest.mark.parametrize("kind, text, key, followed", [
+    ("vehicle", '[drive]\nkind = "fourbar"\nfree_frequency = false\n', "drive.free_frequency", "must be true"),
+    ("vehicle", "[motor]\ninductance = 1e-4\n", "motor.inductance", "use 0"),
+    ("vehicle_design", VEHICLE_TABLE + "[drive]\nfree_frequency = true\n", "drive.free_frequency", "use false"),
+    ("vehicle_design", VEHICLE_TABLE + '[drive]\nkind = "fourbar"\nfree_frequency = true\n[design.variables]\n'
+     "frequency = [15.0, 25.0]\n", "design.variables.frequency", "remove the bound"),
+    ("design", '[design]\nfrequency = "natural"\n[design.variables]\n"drive.frequency" = [20.0, 40.0]\n',
+     "design.variables.drive.frequency", "set frequency = 'free'"),
+])
+def test_config_advice_works_when_followed(tmp_path, kind, text, key, followed):
+    """Each error that gives advice, then the file with the advice followed: that error is gone."""
+    fixes = {"must be true": ("free_frequency = false", "free_frequency = true"),
+             "use 0": ("inductance = 1e-4", "inductance = 0.0"),
+             "use false": ("free_frequency = true", "free_frequency = false"),
+             "remove the bound": ("frequency = [15.0, 25.0]\n", ""),
+             "set frequency = 'free'": ('frequency = "natural"', 'frequency = "free"')}
+    f = tmp_path / "advice.toml"
+    f.write_text(text)
+    with pytest.raises(C.ConfigError) as e:
+        C.load(kind, f)
+    assert e.value.key == key and followed in e.value.problem, str(e.value)
+    old, new = fixes[followed]
+    f.write_text(text.replace(old, new))
+    C.load(kind, f)
 
 
 def test_config_show_suggestions_work(tmp_path, capsys):
