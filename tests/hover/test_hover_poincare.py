@@ -1,7 +1,7 @@
-"""Hover: Poincare map against scipy, Jacobians against finite differences. The limit cycle and its
-Floquet multipliers are checked through `flapjax hover` (tests/hover/test_hover_cli.py)."""
-
-import time
+"""Hover: Poincare map against scipy, Jacobians against finite differences, on a small model (4 blade
+elements: the same equations as the paper's 10, at less cost, so that these reference checks sit in the fast
+lane). The limit cycle and its Floquet multipliers are checked through `flapjax hover`
+(tests/hover/test_hover_cli.py); the warm timing of the map with its Jacobian is `flapjax bench`'s."""
 
 import equinox as eqx
 import jax
@@ -21,7 +21,7 @@ from flapjax.hover import (
     subintervals,
 )
 
-P = HoverParams()
+P = HoverParams(n_segments=4)
 T0 = 0.0547
 U_ASYM = jnp.array([0.27, 0.23, 0.26, 0.24, 0.255, 0.245]) * T0
 X_ASYM = jnp.array([0.001, -0.002, 0.003, 0.05, -0.04, 0.03, 0.10, -0.05, 0.02, 0.5, -0.3, 0.4])
@@ -44,7 +44,6 @@ def _scipy_wingbeat(p, x, u):
     return y
 
 
-@pytest.mark.slow
 def test_poincare_map_matches_scipy():
     y, st = poincare_map(P, X_ASYM, U_ASYM)
     assert int(st) == 0
@@ -70,7 +69,6 @@ def _rel(J, Jfd):
     return float(np.max(np.max(np.abs(J - Jfd), axis=0) / np.max(np.abs(Jfd), axis=0)))
 
 
-@pytest.mark.slow
 def test_jacobians_match_central_differences():
     y, A, B, st = poincare_jacobians(P, X_ASYM, U_ASYM)
     assert int(st) == 0 and A.shape == (12, 12) and B.shape == (12, 6)
@@ -89,14 +87,6 @@ def test_jacobians_match_central_differences():
     assert _rel(np.asarray(Bs), Bfd) < 1e-5
     # neutral coordinates: x, y, z columns are exact unit vectors
     np.testing.assert_allclose(np.asarray(A)[:, :3], np.eye(12)[:, :3], atol=1e-12)
-    # warm timing of the map with its full Jacobian
-    times = []
-    for _ in range(3):
-        t0 = time.perf_counter()
-        jax.block_until_ready(poincare_jacobians(P, X_ASYM, U_ASYM))
-        times.append(time.perf_counter() - t0)
-    print(f"warm P + Jacobians: {min(times):.3f} s")
-    assert min(times) < 1.0  # acceptance is 0.5 s on an unloaded 2-core machine; headroom for load
 
 
 def test_work_energy_theorem():
@@ -125,7 +115,7 @@ def test_no_retrace_across_values():
     for s in (1.0, 1.01, 0.99):
         poincare_map(P, X_ASYM * s, U_ASYM * s)
         cycle_means(P, X_ASYM * s, U_ASYM * s)
-        poincare_map(HoverParams(body_mass=8.8e-3), X_ASYM, U_ASYM)  # new values, same structure
+        poincare_map(HoverParams(n_segments=P.n_segments, body_mass=8.8e-3), X_ASYM, U_ASYM)  # new values, same structure
         poincare_map(P, jnp.full(12, 1e-3 * s), jnp.full(6, T0 / 4 * s))  # weakly typed inputs
     assert eqx.debug.get_num_traces(_wingbeat_counted) == n
 
