@@ -153,14 +153,19 @@ def legend(fig, *, loc: str = "outside lower center", ncol: int | None = None, h
 
 def log_axis(ax, which: str = "x") -> None:
     """A log axis labelled at 1, 2 and 5 per decade (plain numbers; over three decades only the
-    decades), its minor ticks unlabelled: the tick labels never overlap."""
+    decades; under one, a few more), its minor ticks unlabelled: the tick labels do not overlap."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     axis = ax.xaxis if which == "x" else ax.yaxis
     (ax.set_xscale if which == "x" else ax.set_yscale)("log")
     lo, hi = sorted(abs(v) for v in (ax.get_xlim() if which == "x" else ax.get_ylim()))
     decades = np.log10(hi / lo) if lo > 0 else 99
-    subs = (1.0,) if decades > 3 else (1.0, 2.0, 5.0)
+    if decades > 3:
+        subs = (1.0,)
+    elif decades > 1:
+        subs = (1.0, 2.0, 5.0)
+    else:  # under a decade: more labels (fewer along x, where they are wider)
+        subs = (1.0, 2.0, 3.0, 5.0) if which == "x" else (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 8.0)
     axis.set_major_locator(LogLocator(base=10, subs=subs))
     axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     axis.set_minor_formatter(NullFormatter())

@@ -160,7 +160,7 @@ def _drawer(fn, study):
 
 
 def figures(study) -> dict:
-    """``{file.png: draw(path)}`` for Figs. 7(d), 8, 9 and 11(c, d) of a sweep (a :class:`flapjax.study.Study`'s figures)."""
+    """``{file.png: draw(path)}`` for Figs. 7(d), 8, 9 and 11(d) of a sweep (a :class:`flapjax.study.Study`'s figures)."""
     return {f"{name}.png": _drawer(fn, study) for name, fn in FIGURES}
 
 
