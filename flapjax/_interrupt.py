@@ -32,6 +32,8 @@ import sys
 import threading
 import time
 
+from . import progress
+
 __all__ = ["install", "interrupted", "finalising", "exit_now", "GRACE_S"]
 
 GRACE_S = 1.0
@@ -77,8 +79,6 @@ def exit_now(code: int = 130, message: str = "interrupted") -> None:
     terminal, over an open progress bar's line), then ``os._exit(code)`` (no interpreter teardown)."""
     _EXITING.acquire()  # never released: the process ends
     _flush()
-    from . import progress
-
     clear = "\r\x1b[2K" if progress._bar_open() and _isatty(2) else ""
     with contextlib.suppress(OSError):
         os.write(2, f"{clear}{message}\n".encode())

@@ -38,6 +38,28 @@ def stand_in(cfg, **kwargs):
             return a
 
         program(slow, name="tests.core.interrupt_ahead").ahead(np.zeros(3))
+    if mode == "compile":  # a large program's XLA compile (jaxlib compiles it in a C++ thread; Ctrl-C abandons it)
+        import jax, jax.numpy as jnp
+
+        def big(a):
+            for i in range(3000):
+                a = jnp.sin(a) * (1.0001 + i * 1e-7) + jnp.cos(a[::-1])
+            return a
+
+        lowered = jax.jit(big).lower(jnp.zeros(50))
+        print("started", flush=True)
+        lowered.compile()
+        print("compiled", flush=True)
+        return None
+    if mode == "running":  # a long compiled program: XLA does not return to Python until it ends
+        import jax, jax.numpy as jnp
+
+        loop = jax.jit(lambda x: jax.lax.fori_loop(0, 4_000_000_000, lambda i, a: jnp.sin(a) + 1e-9, x))
+        compiled = loop.lower(jnp.zeros(())).compile()
+        print("started", flush=True)
+        compiled(jnp.zeros(())).block_until_ready()
+        print("ran", flush=True)
+        return None
     print("started", flush=True)
     if mode == "blocked":  # the main thread in a C call that returns neither to Python nor on a signal:
         libc = ctypes.CDLL(None)  # a (normal, all-zero) mutex locked twice by one thread deadlocks
@@ -67,18 +89,19 @@ def stand_in(tmp_path):
     script.write_text(STAND_IN)
     env = {k: v for k, v in os.environ.items() if not k.startswith(("FLAPJAX_", "PYTEST_"))}
     env.update(JAX_PLATFORMS="cpu", FLAPJAX_NO_CACHE="1", MARK=str(tmp_path / "traced"))
+    env.pop("XLA_FLAGS", None)  # (the suite's -O0: the compile below is to take seconds, as a user's does)
 
-    def run(mode, *, signal_=None, timeout=120.0):
+    def run(mode, *, signal_=None, timeout=120.0, press_after=0.3):
         out = tmp_path / f"out-{mode}"
         argv = [sys.executable, str(script), "hover", "--out", str(out), "--no-plots"]
         e = dict(env, MODE=mode)
-        if signal_ is None:  # Ctrl-C typed on a terminal, 0.3 s after the stand-in started
+        if signal_ is None:  # Ctrl-C typed on a terminal, press_after seconds after the stand-in started
             seen = {}
 
             def press(output, now):
                 if b"started" in output:
                     seen.setdefault("t", now)
-                    return now - seen["t"] > 0.3
+                    return now - seen["t"] > press_after
                 return False
 
             r = run_on_a_terminal(argv, e, press=press, timeout=timeout)
@@ -118,6 +141,23 @@ def test_ctrl_c_while_the_main_thread_is_blocked_in_a_c_call(stand_in):
     r = stand_in("blocked")
     _clean_130(r)
     print(f"blocked in C: exit {r['code']} {r['to_exit']:.2f} s after Ctrl-C")
+
+
+def test_ctrl_c_during_a_long_compiled_program(stand_in):
+    """XLA runs a compiled program to its end before Python sees the signal (here minutes): the watchdog ends
+    the run. Before it, Ctrl-C waited for the program."""
+    r = stand_in("running")
+    _clean_130(r)
+    print(f"in a compiled program: exit {r['code']} {r['to_exit']:.2f} s after Ctrl-C")
+
+
+def test_ctrl_c_during_an_xla_compile_does_not_crash(stand_in):
+    """jaxlib's compile is interrupted (KeyboardInterrupt) while its C++ compile thread goes on: an interpreter
+    that then tears down segfaults or aborts ("pure virtual method called"); the run exits 130 instead. Before,
+    this run died with SIGSEGV."""
+    r = stand_in("compile", press_after=1.0)
+    _clean_130(r)
+    print(f"in an XLA compile: exit {r['code']} {r['to_exit']:.2f} s after Ctrl-C")
 
 
 def test_sigterm_while_the_main_thread_is_blocked_in_a_c_call(stand_in):

@@ -3,8 +3,9 @@ over its compile and run: each time the run exits 130 within 2 s, with no crash 
 
 One cold run with its output to a pipe comes first: it checks the line per stage and the compile notices, and
 measures each stage's duration; the 5 moments are placed in the stages of that run (a stage is recognised on
-the terminal by its name in the stage bar). Cost: about 1 + (0.1 + 0.6 + 1.5 + 2.5 + 3.5) / 5 cold runs
-(8 to 10 minutes on 2 cores)."""
+the terminal by its name in the stage bar). The runs inherit the suite's XLA flags (-O0: shorter compiles);
+tests/core/test_interrupt.py covers a full-length XLA compile, a long compiled program and a C call that never
+returns. Cost: about 1 + (0.1 + 0.6 + 1.5 + 2.5 + 3.5) / 5 cold runs (8 to 15 minutes on 2 shared cores)."""
 
 from __future__ import annotations
 
