@@ -1,10 +1,10 @@
 """Ctrl-C and SIGTERM in the console script: exit 130 within about a second, whatever the main thread is doing.
 
-Python runs a signal's handler only when its main thread next executes Python code. A cold run
-spends minutes in single C++ calls that do not return to Python (an XLA compile, a long compiled
-program), so the ``KeyboardInterrupt`` of a Ctrl-C would wait for them; and an interpreter that
-tears itself down while another thread is still compiling can abort ("pure virtual method
-called") or segfault. So the console script (:func:`flapjax.cli.main`) calls :func:`install`:
+Python runs a signal's handler only when its main thread next executes Python code. A compiled
+program runs to its end in C++ before that (measured: a Ctrl-C waited 18 s for one), and so may
+other C++ calls; jaxlib's XLA compile does return a ``KeyboardInterrupt`` at once, but its compile
+thread goes on, and an interpreter that then tears itself down segfaults or aborts ("pure virtual
+method called"). So the console script (:func:`flapjax.cli.main`) calls :func:`install`:
 
 - CPython's C-level handler writes each signal's number into a pipe (:func:`signal.set_wakeup_fd`)
   the moment it arrives, even while the main thread is in C++; a watchdog thread reads it and
