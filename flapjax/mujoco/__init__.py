@@ -11,7 +11,7 @@ Importing this module does not import ``mujoco``; the functions that need it say
 """
 
 from ._runtime import Forcing, from_mujoco_state, load_model, lqr_controller, simulate, to_mujoco_state
-from ._study import hover_from_summary, plot_comparison, run
+from ._study import hover_from_summary, plot_comparison, render_strip, run
 
-__all__ = ["load_model", "to_mujoco_state", "from_mujoco_state", "Forcing", "simulate", "lqr_controller", "run", "hover_from_summary",
-           "plot_comparison"]
+__all__ = ["load_model", "to_mujoco_state", "from_mujoco_state", "Forcing", "simulate", "lqr_controller", "run",
+           "hover_from_summary", "plot_comparison", "render_strip"]

@@ -184,6 +184,9 @@ def simulate(params: VehicleParams, y0, u, T, *, wingbeats: int = 1, steps: int 
         ``T`` [wingbeats], ``mean_force_N`` and ``mean_moment_Nm`` [wingbeats, 3] (aerodynamic, global,
         about the body CoM; RK4-stage quadrature), ``t``/``y_saved`` (with ``save_every``), ``model``
         (the MjModel) and ``status`` (``Status.UNSTABLE`` if the state left the finite numbers).
+
+    MuJoCo's control callback is process-global: it is set for the run and restored after it (one
+    simulation at a time per process).
     """
     mujoco = _require_mujoco()
     _check_direct(params)

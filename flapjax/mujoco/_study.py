@@ -11,6 +11,7 @@ aerodynamic force against the weight.
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -43,7 +44,8 @@ def _recovery(p, c, s, y_star, u_star, T, steps, file):
     lqr = s.get("lqr") or {}
     rec = {r.get("perturbation"): r for r in lqr.get("recovery") or []}
     if lqr.get("K") is None or "pitch" not in rec:
-        raise ConfigError(file, "--recovery", "the --hover run has no LQR gain and pitch recovery (lqr.K, lqr.recovery)")
+        raise ConfigError(file, "--recovery", "the --hover run has no LQR gain and pitch recovery "
+                                              "(lqr.K, lqr.recovery)")
     K, r = np.asarray(lqr["K"], float), rec["pitch"]
     y0 = np.array(y_star)
     y0[int(r["state_index"])] += float(r["size"])
@@ -148,7 +150,7 @@ def run(config=None, *, hover=None, wingbeats: int = 1, steps: int = 2000, sampl
                  readme={"trajectory.csv": "MuJoCo's state (flapjax's coordinates, SI) at every sample",
                          "comparison.png": "the first wingbeat, MuJoCo (lines) against flapjax (markers)",
                          "vehicle.xml": "the exported MJCF model (flapjax.vehicle.to_mjcf, stops='force')",
-                         "frames.png": "MuJoCo's rendering at six instants of the first wingbeat (where a renderer is)"},
+                         "frames.png": "MuJoCo's rendering at six instants of the first wingbeat (with a renderer)"},
                  data=dict(sim=sim, y_flapjax=y_fj, mjcf=mjcf))
 
 
@@ -168,9 +170,12 @@ def render_strip(path, *, params, model, states, size=(240, 240)):
     from ._runtime import to_mujoco_state
 
     try:
-        r = mujoco.Renderer(model, size[0], size[1])
+        with warnings.catch_warnings():  # a missing display is a reason returned, not a warning
+            warnings.simplefilter("ignore")
+            r = mujoco.Renderer(model, size[0], size[1])
     except Exception as e:  # noqa: BLE001 - any renderer failure means "no renderer here"
-        return f"no renderer ({type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}); set MUJOCO_GL=egl or osmesa"
+        why = str(e).splitlines()[0] if str(e) else ""
+        return f"no renderer ({type(e).__name__}: {why}); set MUJOCO_GL=egl or osmesa"
     d = mujoco.MjData(model)
     cam = mujoco.MjvCamera()
     cam.distance, cam.elevation, cam.azimuth = 3.5 * float(params.body.wing_length), -30.0, 150.0
@@ -198,7 +203,8 @@ def plot_comparison(path, *, t, y_mj, y_fj):
     rows = [(6, np.degrees, P.label("left stroke angle φ_L", "deg")),
             (14, np.degrees, P.label("left stroke rate", "deg/s")),
             (4, np.degrees, P.label("body pitch", "deg")), (12, np.degrees, P.label("pitch rate", "deg/s")),
-            (0, lambda v: 1e3 * v, P.label("CoM x (forward)", "mm")), (2, lambda v: 1e3 * v, P.label("CoM z (up)", "mm"))]
+            (0, lambda v: 1e3 * v, P.label("CoM x (forward)", "mm")),
+            (2, lambda v: 1e3 * v, P.label("CoM z (up)", "mm"))]
     fig, ax = P.figure(3, 2, sharex=True, size=(7.6, 7.0), title="one hover wingbeat: MuJoCo against flapjax")
     for a, (i, conv, lab) in zip(ax.ravel(), rows):
         P.line(a, ms, conv(y_mj[:, i]), 0, "MuJoCo (exported model, flapjax forces)", markers=None)
