@@ -25,7 +25,8 @@ ROOT = Path(__file__).resolve().parents[1]
 GALLERY = ROOT / "docs" / "gallery"
 FIGURES = GALLERY / "figures"
 # lanes run concurrently; the scripts of one lane run in order (lqr_recovery reuses the hover cycle)
-LANES = [["hover_limit_cycle", "lqr_recovery", "design_sweep"], ["actuator_sweep", "linkage_design", "codesign"]]
+LANES = [["hover_limit_cycle", "lqr_recovery", "design_sweep", "vehicle"],
+         ["actuator_sweep", "linkage_design", "codesign", "vehicle_design"]]
 
 
 def _scripts_in_lanes() -> list[list[str]]:

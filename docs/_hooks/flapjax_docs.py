@@ -1,7 +1,9 @@
 """The docs' build hooks (mkdocs ``hooks:``) and their one griffe extension.
 
 - ``<!-- config-reference: KIND [TABLE ...] -->`` in a page becomes the kind's config
-  reference, rendered from its schema by :func:`flapjax.config.reference_markdown`;
+  reference, rendered from its schema by :func:`flapjax.config.reference_markdown`; with
+  ``| shipped: FILE`` at its end, a column gives the value that shipped config file sets where it
+  differs from the default (what a file that leaves the key out gets);
 - ``<!-- api: MODULE -->`` becomes the mkdocstrings block of a public module, its members
   being the module's ``__all__`` at run time (names resolved lazily are rendered from the
   module that defines them);
@@ -30,7 +32,7 @@ log = logging.getLogger("mkdocs.hooks.flapjax")
 ROOT = Path(__file__).resolve().parents[2]
 FAST = os.environ.get("FLAPJAX_DOCS_FAST") == "1"
 _API = re.compile(r"^<!-- api: (flapjax(?:\.\w+)?) -->$", re.M)
-_CFG = re.compile(r"^<!-- config-reference: (\w+)((?: \w+)*) -->$", re.M)
+_CFG = re.compile(r"^<!-- config-reference: (\w+)((?: \w+)*)(?: \| shipped: ([\w./-]+))? -->$", re.M)
 _ROLE = re.compile(r":(?:py:)?(class|func|mod|data|meth|attr|obj|exc):`(~?)([\w.]+)(?:\(\))?`")
 
 
@@ -178,10 +180,64 @@ def on_page_markdown(markdown, page, config, files, **kwargs):
 
     def cfg(m):
         tables = tuple(m.group(2).split()) or None
-        return reference_markdown(m.group(1), tables)
+        table = reference_markdown(m.group(1), tables)
+        return _with_shipped(table, m.group(3)) if m.group(3) else table
 
     markdown = _CFG.sub(cfg, markdown)
     return _API.sub(lambda m: _api_block(m.group(1)), markdown)
+
+
+_CELL = re.compile(r"(?<!\\)\|")
+
+
+def _show(v) -> str:
+    """A TOML value as :func:`flapjax.config.reference_markdown` shows defaults."""
+    import json
+
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, list):
+        return "[" + ", ".join(_show(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{a} = {_show(b)}" for a, b in v.items()) + "}"
+    return str(v)
+
+
+def _with_shipped(table: str, file: str) -> str:
+    """The config reference ``table`` with a column after "default": the value ``file`` (a shipped
+    config, relative to the repository) sets for a key where it differs from the default (bold);
+    blank where the file sets none or the default's."""
+    from flapjax.config import load_toml
+
+    raw = load_toml(ROOT / file)
+    missing = object()
+
+    def given(key: str):
+        node = raw
+        for part in key.split("."):
+            if not isinstance(node, dict) or part not in node:
+                return missing
+            node = node[part]
+        return node
+
+    out = []
+    for i, line in enumerate(table.rstrip("\n").split("\n")):
+        cells = [c.strip() for c in _CELL.split(line)[1:-1]]
+        if i == 0:
+            cells[2] = "default"
+            cells.insert(3, f"`{Path(file).name}`")
+        elif i == 1:
+            cells.insert(3, "---")
+        else:
+            v = given(cells[0].strip("`")) if "[]" not in cells[0] else missing
+            shown = "" if v is missing else "`" + _show(v).replace("|", "\\|") + "`"
+            cells.insert(3, "" if shown == cells[2] else f"**{shown}**" if shown else "")
+        out.append("| " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
 
 
 _MATH = re.compile(r'<(span|div) class="arithmatex">(.*?)</\1>', re.S)

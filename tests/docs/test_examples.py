@@ -10,9 +10,10 @@ CASES = [(page, i, code, expected) for page in EXAMPLE_PAGES for i, (code, expec
 
 def test_every_subsystem_page_has_an_example_with_its_output():
     pages = {page.stem: [(c, e) for p, _, c, e in CASES if p == page] for page in EXAMPLE_PAGES}
-    for sub in ("actuator", "linkage", "hover", "control", "design", "configs"):
+    for sub in ("actuator", "linkage", "hover", "control", "vehicle", "design", "vehicle_design", "configs"):
         assert pages[sub], f"docs/guide/{sub}.md has no Python example"
         assert all(e is not None for _, e in pages[sub]), f"an example of docs/guide/{sub}.md has no Output block"
+    assert any("design.run(" in c for c, _ in pages["vehicle_design"]), "no flapjax.design.run example of the co-design"
     assert any("flapjax.optimize" in c for c, _ in pages["development"]), "no example of the optimisation core"
 
 
