@@ -70,28 +70,36 @@ class HoverMap(AbstractWingbeatMap):
 
     @property
     def n_states(self) -> int:
+        """12: the body's pose and its rates (the wings are prescribed)."""
         return 12
 
     @property
     def n_segments(self) -> int:
+        """6 k: each kinematic sub-interval cut into ``k``."""
         return 6 * self.k
 
     def state_scale(self, c):
+        """:func:`flapjax.hover.state_scale` at the shape c."""
         return state_scale(self.p, shape_to_u(c))
 
     def segments(self, c):
+        """(start times, end times, kinematic pieces) of the 6 k segments (:func:`flapjax.hover.shooting_segments`)."""
         return shooting_segments(shape_to_u(c), self.k)
 
     def flow(self, y, segment, c):
+        """One segment of the body's motion at the shape c (:func:`flapjax.hover.flow`)."""
         a, b, pc = segment
         return flow(self.p, y, a, b, pc, shape_to_u(c), steps=self.steps)
 
     def step(self, y, v):
+        """One wingbeat at the six time segments v (:func:`flapjax.hover.wingbeat`)."""
         y1, _, _, st = wingbeat(self.p, y, v, steps=self.steps, k=self.k)
         return y1, st
 
     def clip(self, v, v_star):
+        """The segments within ``[lo, hi]`` times their cycle values (:func:`clip_controls`)."""
         return clip_controls(v, v_star, self.lo, self.hi)
 
     def period(self, v):
+        """T = t_R1 + t_R2 + t_R3 + t_R4."""
         return period(v)

@@ -101,28 +101,35 @@ class VehicleMap(AbstractWingbeatMap):
 
     @property
     def n_states(self) -> int:
+        """16 (18 with the currents): the body's and the drives' coordinates and their rates."""
         return self.p.n_states
 
     def state_scale(self, c):
+        """:func:`state_scale` at the period c[0]."""
         return state_scale(self.p, c[0])
 
     def shift(self):
+        """The crank's 2 pi turn for the four-bar (:func:`crank_shift`)."""
         return crank_shift(self.p)
 
     def flow(self, y, segment, c):
+        """One drive period at the control coordinates c (:func:`flapjax.vehicle.wingbeat`)."""
         u, T = controls_to_u(self.p, c)
         y1, _, st = wingbeat(self.p, y, u, T, steps=self.steps)
         return y1, st
 
     def step(self, y, v):
+        """One drive period at the waveform inputs and period v = [u, T], the crank's turn removed."""
         y1, _, st = wingbeat(self.p, y, v[:-1], v[-1], steps=self.steps)
         return y1 - crank_shift(self.p), st
 
     def clip(self, v, v_star):
+        """The waveform within the voltage limit (:func:`clip_inputs`), the period within its band."""
         u, sat = clip_inputs(self.p, v[:-1], self.voltage_max)
         T, Tr = v_star[-1], v[-1]
         Tk = jnp.clip(Tr, T * (1.0 - self.period_change_max), T * (1.0 + self.period_change_max))
         return jnp.concatenate([u, Tk[None]]), sat | (jnp.abs(Tk - Tr) > 1e-15 * T)
 
     def period(self, v):
+        """The period T = v[-1]."""
         return v[-1]
