@@ -17,6 +17,7 @@ import contextlib
 import sys
 import threading
 import time
+import weakref
 
 from tqdm.auto import tqdm
 
@@ -24,7 +25,7 @@ __all__ = ["progress", "stages", "working", "set_verbosity", "verbosity", "info"
 
 _LEVEL = {"value": 1}
 _OPEN: list = []  # the open bars that are shown (not disabled), oldest first
-_STAGES: list = []  # the open stage reports, innermost last
+_STAGES: list = []  # weak references to the open stage reports, innermost last (a study that raised leaves none)
 _LOCK = threading.RLock()
 
 
@@ -128,7 +129,7 @@ class Stages:
         self.lines = not disable and _LEVEL["value"] >= 1 and not sys.stderr.isatty()
         self.bar = progress(total=self.total, desc=desc, unit="stage", disable=disable, bar_format=_STAGE_BAR)
         self.closed, self.thread = False, threading.get_ident()
-        _STAGES.append(self)
+        _STAGES.append(weakref.ref(self))
         self._show(announce=True)
 
     @property
@@ -167,11 +168,14 @@ class Stages:
             if self.closed:
                 return
             self.closed = True
-            with contextlib.suppress(ValueError):
-                _STAGES.remove(self)
+            _STAGES[:] = [r for r in _STAGES if r() is not None and r() is not self]
             self.bar.close()
             if self.lines and self.done >= self.total:
                 info(f"{self.desc}: {self.total} stages done in {time.perf_counter() - self.t0:.1f} s")
+
+    def __del__(self):  # a study that raised: its bar goes with it
+        with contextlib.suppress(Exception):
+            self.close()
 
     def __enter__(self):
         return self
@@ -200,7 +204,7 @@ def working(text: str, *, after: float = 0.0):
     """Say ``text`` (e.g. ``"compiling ..."``) while the block runs, if it runs for more than ``after``
     seconds, through the innermost open :func:`stages` report (nothing outside one, or when quiet).
     Only the thread that opened the report speaks (background work stays silent)."""
-    st = _STAGES[-1] if _STAGES else None
+    st = next((s for s in map(lambda r: r(), reversed(_STAGES)) if s is not None and not s.closed), None)
     if st is None or _LEVEL["value"] < 1 or threading.get_ident() != st.thread:
         yield
         return
