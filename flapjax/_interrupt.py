@@ -10,7 +10,9 @@ method called"). So the console script (:func:`flapjax.cli.main`) calls :func:`i
   the moment it arrives, even while the main thread is in C++; a watchdog thread reads it and
   marks the run as interrupted (:func:`interrupted`);
 - when the main thread runs Python, its ``KeyboardInterrupt`` unwinds the run as usual (a chunked
-  sweep says which chunks it kept) and the CLI ends the process with :func:`exit_now`;
+  sweep says which chunks it kept) and the CLI ends the process with :func:`exit_now`; one raised
+  where Python can only print and drop it (a garbage-collector callback such as jax's, a ``__del__``)
+  ends the process there (:data:`sys.unraisablehook`), instead of a traceback and a run that goes on;
 - if the process has not ended :data:`GRACE_S` seconds after the signal (the main thread is
   blocked, or something swallowed the exception), the watchdog ends it itself; a second Ctrl-C
   ends it at once.
@@ -122,11 +124,22 @@ def install(grace: float = GRACE_S):
     os.set_blocking(w, False)
     previous = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
     _SIGNALLED.clear()
+    unraisable = sys.unraisablehook
+
+    def hook(u):  # a KeyboardInterrupt that Python would print as "Exception ignored in ..." and drop
+        if isinstance(u.exc_value, KeyboardInterrupt) or (isinstance(u.exc_type, type)
+                                                          and issubclass(u.exc_type, KeyboardInterrupt)):
+            exit_now()
+        unraisable(u)
+
+    sys.unraisablehook = hook
     watcher = threading.Thread(target=_watch, args=(r, grace), daemon=True, name="flapjax-interrupt")
     watcher.start()
 
     def uninstall():
         signal.set_wakeup_fd(previous)
+        if sys.unraisablehook is hook:
+            sys.unraisablehook = unraisable
         with contextlib.suppress(OSError):
             os.write(w, b"\0")
         watcher.join(timeout=1.0)

@@ -61,6 +61,16 @@ def stand_in(cfg, **kwargs):
         print("ran", flush=True)
         return None
     print("started", flush=True)
+    if mode == "gc":  # the KeyboardInterrupt raised inside a garbage-collector callback (jax has one): dropped
+        import gc
+
+        def slow_callback(phase, info):
+            for _ in range(50):
+                time.sleep(0.01)
+
+        gc.callbacks.append(slow_callback)
+        while True:
+            gc.collect()
     if mode == "blocked":  # the main thread in a C call that returns neither to Python nor on a signal:
         libc = ctypes.CDLL(None)  # a (normal, all-zero) mutex locked twice by one thread deadlocks
         mutex = ctypes.create_string_buffer(64)
@@ -167,6 +177,13 @@ def test_sigterm_while_the_main_thread_is_blocked_in_a_c_call(stand_in):
 
 def test_ctrl_c_while_python_runs_ends_through_keyboard_interrupt(stand_in):
     r = stand_in("python")
+    _clean_130(r)
+
+
+def test_ctrl_c_inside_a_garbage_collector_callback(stand_in):
+    """Python prints "Exception ignored in ..." and drops a KeyboardInterrupt raised in a gc callback (as in
+    jax's, during a cold vehicle run): the run ends there, without that traceback."""
+    r = stand_in("gc")
     _clean_130(r)
 
 
