@@ -11,7 +11,8 @@ with, for voltage drive (u = V, eq. (10)),
 and for current drive (u = I_a, Sec. II-D last paragraph) B_s1 = η_g N_g² B_m and
 K_u = η_g N_g K_a. Eqs. (10) and (11) disagree on whether the reflected motor
 inertia carries η_g; Table I's f_n column is reproduced to 0.01 Hz only with
-η_g N_g² J_m (see tests/test_paper_table1.py), so that is what we use.
+η_g N_g² J_m (``tests/actuator/test_theory.py::test_table1_natural_frequencies_within_0p01_hz``), so that
+is what we use.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ from jaxtyping import Array, Float
 
 from ._aero import Aero, damping_coefficient, lift_gain
 from ._wing import Wing
+from .._choices import check_choice
 
 __all__ = ["Motor", "Gear", "Spring", "WireSpring", "Actuator", "System", "lump", "spring_stiffness_from_wire"]
 
@@ -103,8 +105,7 @@ class Actuator(eqx.Module):
     drive: str = eqx.field(static=True, default="voltage")
 
     def __check_init__(self):
-        if self.drive not in ("voltage", "current"):
-            raise ValueError(f"drive must be 'voltage' or 'current', got {self.drive!r}")
+        check_choice("Actuator", "drive", self.drive, ("voltage", "current"))
 
 
 class System(eqx.Module):
@@ -125,6 +126,9 @@ class System(eqx.Module):
     K_a: Float[Array, ""]
     N_g: Float[Array, ""]
     drive: str = eqx.field(static=True, default="voltage")
+
+    def __check_init__(self):
+        check_choice("System", "drive", self.drive, ("voltage", "current"))
 
     @property
     def B_2(self):

@@ -27,6 +27,7 @@ from jaxtyping import Array, Float, Int
 
 from . import _theory as rz
 from ._model import System
+from .._choices import check_choice
 from ..status import Status
 
 __all__ = ["SimOptions", "SteadyState", "simulate", "trajectory", "vector_field", "linear_damping_39"]
@@ -73,10 +74,12 @@ class SimOptions(eqx.Module):
     quadrature: int = eqx.field(static=True, default=24)
 
     def __check_init__(self):
-        if self.method not in ("harmonic", "transient"):
-            raise ValueError(f"method must be 'harmonic' or 'transient', got {self.method!r}")
-        if self.model not in ("nonlinear", "linear"):
-            raise ValueError(f"model must be 'nonlinear' or 'linear', got {self.model!r}")
+        for name, allowed in _SIM_CHOICES.items():
+            check_choice("SimOptions", name, getattr(self, name), allowed)
+
+
+_SIM_CHOICES = {"method": ("harmonic", "transient"), "model": ("nonlinear", "linear"), "initial": ("analytic", "rest"),
+                "adjoint": ("checkpoint", "forward"), "stepping": ("fixed", "adaptive")}
 
 
 class SteadyState(eqx.Module):

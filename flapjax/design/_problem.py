@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float
 
+from .._choices import check_choice
 from ..compilation import program
 from ..actuator import HarmonicOptions
 from ..optimize import AbstractProblem, Evaluation
@@ -92,6 +93,7 @@ class DesignProblem(AbstractProblem):
         for c in self.constraint_names:
             if c not in CONSTRAINTS:
                 raise ValueError(f"unknown constraint {c!r}; known: {list(CONSTRAINTS)}")
+        check_choice("DesignProblem", "method", self.method, ("harmonic", "analytic"))
 
     # ------------------------------------------------------------ the core's interface
 

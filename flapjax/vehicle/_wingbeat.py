@@ -18,6 +18,7 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 
+from .._choices import check_choice
 from ..compilation import program
 from ..status import Status
 from ._model import VehicleParams, evaluate
@@ -96,6 +97,7 @@ def wingbeat(p: VehicleParams, y0, u, T, *, steps: int = DEFAULT_STEPS, rtol: fl
     Returns:
         (y(T), integrals dict of :data:`INTEGRALS`, status int32).
     """
+    check_choice("wingbeat", "adjoint", adjoint, ("forward", "reverse"))
     return _wingbeat_jit(p, y0, u, T, steps=int(steps), rtol=rtol, pitch=pitch, adjoint=adjoint)
 
 
