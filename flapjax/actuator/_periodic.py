@@ -44,9 +44,10 @@ class HarmonicOptions(eqx.Module):
         newton_steps: Newton steps taken (quadratic convergence: 4–5 suffice from the
             analytic start for the Table I systems).
         residual_tol: relative residual above which a solution is ``not_converged``.
-        lapack: use LAPACK for the Newton solves on one device (plain-jnp Gaussian
-            elimination otherwise, and always with several devices). The design optimiser
-            turns it off: LAPACK inside its nested vmapped loops deadlocked XLA:CPU.
+        lapack: use LAPACK for the Newton solves (:func:`flapjax.linalg.linear_solve`: on one
+            device, or everywhere when :func:`flapjax.linalg.batched_lapack`; plain-jnp Gaussian
+            elimination otherwise). The design optimiser turns it off: batched LAPACK kernels
+            inside its nested vmapped loops wedged XLA:CPU's thread pool (:mod:`flapjax.linalg`).
     """
 
     harmonics: int = eqx.field(static=True, default=10)

@@ -15,7 +15,9 @@ Per start (all starts vmapped in one compiled program):
    autodiff (forward over reverse, every step) or, for models that give first derivatives
    only (``polish_hessian="central"``), the Hessian of the Lagrangian and the constraint
    Jacobian by central differences of the exact gradients, formed once at the AL point
-   (2n evaluations) and held fixed (a chord Newton; Nocedal & Wright Sec. 11.1).
+   (2n evaluations) and held fixed (a chord Newton; Nocedal & Wright Sec. 11.1). Each step
+   solves the KKT matrix itself in the least-squares sense (lineax's SVD: the Newton step for
+   a regular matrix, the minimum-norm step along a flat direction), never the normal equations.
 """
 
 from __future__ import annotations
@@ -23,14 +25,16 @@ from __future__ import annotations
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import lineax as lx
 import optax
 
+from .._choices import check_choice
 from ..compilation import program
-from ..linalg import gauss_solve
+from ..linalg import mapped, one_at_a_time
 from ..status import Status
 from ._problem import AbstractProblem
 
-__all__ = ["SolverOptions", "solve_starts", "polish", "kkt_blocks_central", "lagrangian", "scaled"]
+__all__ = ["SolverOptions", "solve_starts", "polish", "kkt_step", "kkt_blocks_central", "lagrangian", "scaled"]
 
 
 class SolverOptions(eqx.Module):
@@ -61,7 +65,7 @@ class SolverOptions(eqx.Module):
         kkt_tol, feasibility_tol: accepted KKT residual and constraint violation.
         map_starts: run the starts one after another (``lax.map``) instead of vmapped: for models with
             LAPACK calls inside (the vehicle's LQR), whose batched kernels can wedge XLA:CPU's thread
-            pool (:func:`kkt_blocks_central`).
+            pool (:mod:`flapjax.linalg`; pass ``not flapjax.linalg.batched_lapack()``).
     """
 
     starts: int = eqx.field(static=True, default=8)
@@ -92,10 +96,8 @@ class SolverOptions(eqx.Module):
     map_starts: bool = eqx.field(static=True, default=False)
 
     def __check_init__(self):
-        if self.inner_solver not in ("adam", "lbfgs"):
-            raise ValueError(f"inner_solver must be 'adam' or 'lbfgs', got {self.inner_solver!r}")
-        if self.polish_hessian not in ("autodiff", "central"):
-            raise ValueError(f"polish_hessian must be 'autodiff' or 'central', got {self.polish_hessian!r}")
+        check_choice("SolverOptions", "inner_solver", self.inner_solver, ("adam", "lbfgs"))
+        check_choice("SolverOptions", "polish_hessian", self.polish_hessian, ("autodiff", "central"))
 
 
 def scaled(problem: AbstractProblem, u, scale):
@@ -285,17 +287,17 @@ def kkt_blocks_central(problem: AbstractProblem, u, mult, scale, h: float):
 
     For models that give first derivatives but no curvature: ``H = ∂²L/∂u²`` [n, n]
     (symmetrised) and ``Jc = ∂c/∂u`` [m + p, n] at ``(u, mult)``, from ``2n`` evaluations
-    of ``(∇_u L, c)`` at ``u ± h e_j`` (``h`` in box coordinates), one after another (``lax.map``): a
-    vmapped batch of the vehicle problem's LQR (batched LU and eigenvalue kernels side by side) wedged
-    XLA:CPU's two-thread pool in its polish (every thread waiting, the result never ready), as a vmapped
-    batch of DAREs did in the vehicle sweep (:func:`flapjax.design.sweep_vehicle_designs`).
+    of ``(∇_u L, c)`` at ``u ± h e_j`` (``h`` in box coordinates), one after another unless
+    :func:`flapjax.linalg.batched_lapack` (:func:`flapjax.linalg.mapped`): a vmapped batch of the vehicle
+    problem's LQR (batched LU and eigenvalue kernels side by side) wedged XLA:CPU's two-thread pool in
+    its polish (every thread waiting, the result never ready; :mod:`flapjax.linalg`).
 
     Returns:
         ``(H, Jc)``.
     """
     n = problem.n
     D = h * jnp.eye(n)
-    G, C = jax.lax.map(lambda uu: _first_order(problem, uu, mult, scale)[:2], jnp.concatenate([u[None] + D, u[None] - D]))
+    G, C = mapped(lambda uu: _first_order(problem, uu, mult, scale)[:2], jnp.concatenate([u[None] + D, u[None] - D]))
     H = (G[:n] - G[n:]) / (2 * h)
     Jc = ((C[:n] - C[n:]) / (2 * h)).T
     return 0.5 * (H + H.T), jnp.reshape(Jc, (problem.m + problem.p, n))
@@ -316,9 +318,10 @@ def _kkt_matrix(blocks, sets):
 def polish(problem: AbstractProblem, u, mult, scale, sets, steps: int, blocks=None):
     """Newton on the KKT equations with a fixed active set ``sets = (at_lo, at_hi, active)``.
 
-    A regularised Gauss-Newton step (JᵀJ + μI) dz = Jᵀr: the Newton step for a regular
-    KKT matrix, a least-squares step along a flat direction. Plain-jnp elimination
-    (:func:`flapjax.linalg.gauss_solve`), no LAPACK inside the vmapped loops. J is
+    Each step is the minimum-norm least-squares solution of ``J dz = r`` (:func:`kkt_step`: the
+    KKT matrix itself through lineax's SVD, singular values below ``1e-12 σ_max`` dropped): the
+    Newton step for a regular KKT matrix, the least-squares step along a flat direction, with the
+    accuracy of ``cond(J)``, not of ``cond(J)²`` as the normal equations would give. J is
     autodiff at every step, or with ``blocks = (H, Jc)`` (:func:`kkt_blocks_central`)
     assembled once and held (chord Newton).
 
@@ -327,6 +330,24 @@ def polish(problem: AbstractProblem, u, mult, scale, sets, steps: int, blocks=No
     """
     u, mult, res, _ = _polish(problem, u, mult, scale, sets, steps, blocks)
     return u, mult, res
+
+
+KKT_RCOND = 1e-12
+"""Singular values of the KKT matrix below ``KKT_RCOND σ_max`` count as zero in a polish step (a flat
+direction: no step along it)."""
+
+
+def _kkt_step(J, r):
+    sol = lx.linear_solve(lx.MatrixLinearOperator(J), r, lx.SVD(rcond=KKT_RCOND), throw=False)
+    return sol.value
+
+
+def kkt_step(J, r):
+    """The minimum-norm least-squares solution ``dz`` of ``J dz = r`` (lineax's SVD of ``J``, singular
+    values below :data:`KKT_RCOND` ``σ_max`` dropped; ``scipy.linalg.lstsq``'s answer). A vmapped batch
+    of starts solves one matrix after another unless :func:`flapjax.linalg.batched_lapack` (the
+    wedge of :mod:`flapjax.linalg`); not differentiable in reverse mode then (the polish is not)."""
+    return one_at_a_time(_kkt_step)(J, r)
 
 
 def _polish(problem, u, mult, scale, sets, steps, blocks):
@@ -342,9 +363,7 @@ def _polish(problem, u, mult, scale, sets, steps, blocks):
 
     def step(z, _):
         J, r = jac(z)  # r: the same pass's primal
-        JtJ = J.T @ J
-        mu = 1e-13 * jnp.trace(JtJ) / JtJ.shape[0]
-        z_new = z - gauss_solve(JtJ + mu * jnp.eye(JtJ.shape[0]), J.T @ r)
+        z_new = z - kkt_step(J, r)
         return jnp.where(jnp.all(jnp.isfinite(z_new)), z_new, z), None
 
     z0 = jnp.concatenate([u, jnp.where(active, mult, 0.0)])

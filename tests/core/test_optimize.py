@@ -7,6 +7,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+import scipy.linalg
 import scipy.optimize
 
 import flapjax  # noqa: F401  (float64)
@@ -218,3 +219,68 @@ def test_lbfgs_track_best_keeps_the_best_feasible_iterate_of_a_round():
                                track_best=True, scale_objective=False), sensitivities=False)
     assert r.status == "ok"
     assert 0.1 < r.x[0] <= 0.5, r.x
+
+
+def _ill_conditioned(n, cond, seed):
+    """A square matrix with singular values from 1 down to 1/cond (random orthogonal factors)."""
+    rng = np.random.default_rng(seed)
+    U, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    V, _ = np.linalg.qr(rng.normal(size=(n, n)))
+    return U @ np.diag(np.geomspace(1.0, 1.0 / cond, n)) @ V.T
+
+
+def test_kkt_step_solves_the_matrix_itself_not_the_normal_equations():
+    """At cond(J) = 1e7 the step is accurate to about cond * eps (the normal equations, cond² * eps =
+    0.02, plus their regularisation, lose it); a rank-deficient J gets scipy's minimum-norm lstsq step."""
+    from flapjax.optimize._solver import kkt_step
+
+    J = _ill_conditioned(6, 1e7, seed=0)
+    x_true = np.random.default_rng(1).normal(size=6)
+    r = J @ x_true
+    dz = np.asarray(jax.jit(kkt_step)(jnp.asarray(J), jnp.asarray(r)))
+    assert np.linalg.norm(dz - x_true) / np.linalg.norm(x_true) < 1e-7
+    # vmapped (the starts), as the polish runs it
+    Js = np.stack([J, _ill_conditioned(6, 1e7, seed=2)])
+    rs = np.stack([r, Js[1] @ x_true])
+    dzs = np.asarray(jax.jit(jax.vmap(kkt_step))(jnp.asarray(Js), jnp.asarray(rs)))
+    assert np.max(np.abs(dzs - x_true)) / np.linalg.norm(x_true) < 1e-7
+    # a flat direction: the minimum-norm least-squares step
+    Js = J.copy()
+    Js[:, -1] = Js[:, 0]  # two equal columns: rank 5
+    rr = np.random.default_rng(3).normal(size=6)
+    ref = scipy.linalg.lstsq(Js, rr)[0]
+    got = np.asarray(kkt_step(jnp.asarray(Js), jnp.asarray(rr)))
+    assert np.linalg.norm(got - ref) <= 1e-8 * np.linalg.norm(ref)
+
+
+class _Valley(AbstractProblem):
+    """min ½ (x - a)ᵀ H (x - a) with cond(H) = 1e7: a long, flat valley."""
+
+    lower: jax.Array
+    upper: jax.Array
+    H: jax.Array
+    a: jax.Array
+    variables: tuple = eqx.field(static=True, default=("x0", "x1", "x2"))
+
+    def evaluate(self, x):
+        d = x - self.a
+        f = 0.5 * d @ self.H @ d
+        return Evaluation(f, jnp.zeros((0,)), jnp.zeros((0,)), jnp.asarray(Status.OK), f)
+
+
+def test_polish_takes_the_newton_step_of_an_ill_conditioned_problem():
+    """One polish step on a quadratic whose Hessian has cond 1e7 lands on the minimiser (a Newton step
+    is exact on a quadratic); the regularised normal equations took a sixth of the step along the flat
+    direction."""
+    from flapjax.optimize._solver import polish
+
+    rng = np.random.default_rng(4)
+    Qm, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    H = Qm @ np.diag([1.0, 1e-3, 1e-7]) @ Qm.T
+    f = lambda v: jnp.asarray(v, jnp.float64)  # noqa: E731
+    p = _Valley(f([0.0] * 3), f([1.0] * 3), f(H), f([0.3, 0.6, 0.45]))
+    none = jnp.zeros((3,), bool)
+    u, mult, res = jax.jit(lambda u: polish(p, u, jnp.zeros((0,)), 1.0, (none, none, jnp.zeros((0,), bool)), 1))(
+        jnp.full((3,), 0.5))
+    assert np.max(np.abs(np.asarray(u) - [0.3, 0.6, 0.45])) < 1e-8, u
+    assert float(res) < 1e-12
