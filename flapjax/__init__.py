@@ -14,24 +14,20 @@ Shared machinery: :mod:`flapjax.config` (the one loader, units), :mod:`flapjax.o
 :mod:`flapjax.sharding`, :mod:`flapjax.chunks`, :mod:`flapjax.io`, :mod:`flapjax.compilation`.
 
 flapjax computes in float64: importing it sets ``jax_enable_x64`` (JAX's switch is
-process-wide; every solver here relies on double precision). Subsystems are imported
-on first attribute access, so ``import flapjax`` stays light. It also switches on the
-per-user compilation cache (:mod:`flapjax.compilation`; ``FLAPJAX_NO_CACHE=1`` turns it off),
-and sets ``EQX_ON_ERROR=nan`` unless it is set: a failed solve inside a program is a NaN that the
-element's status reports, not an exception (below).
+process-wide; every solver relies on double precision), and every compiled flapjax program
+refuses to run (one-line ``RuntimeError``) if it has been turned off since, instead of returning
+single-precision numbers. Subsystems are imported on first attribute access, and importing
+creates no JAX array, so ``import flapjax`` stays light and does not start JAX's backend
+(:func:`flapjax.sharding.initialize` can still follow it). It also switches on the per-user
+compilation cache (:mod:`flapjax.compilation`; ``FLAPJAX_NO_CACHE=1`` turns it off). It sets
+nothing else: no equinox or matplotlib setting. A failed solve inside a program is a NaN that the
+element's status reports, not an exception, whatever ``EQX_ON_ERROR`` says: every solve passes
+``throw=False`` and the implicit derivatives use :class:`flapjax.linalg.ImplicitAdjoint`.
 """
 
 import importlib as _importlib
-import os as _os
 
-# Solver trouble is a per-element status, never an exception: equinox's runtime checks (lineax's
-# singular or non-finite solve inside optimistix's implicit derivative, for one) return NaN, which
-# every flapjax status test catches, instead of raising through a host callback, which would also
-# keep the program out of the compilation cache (host callbacks cannot be serialised). Set
-# EQX_ON_ERROR before importing flapjax (or equinox) to choose otherwise.
-_os.environ.setdefault("EQX_ON_ERROR", "nan")
-
-import jax as _jax  # noqa: E402
+import jax as _jax
 
 _jax.config.update("jax_enable_x64", True)
 

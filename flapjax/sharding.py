@@ -92,8 +92,8 @@ def initialize(coordinator: str | None = None, num_processes: int | None = None,
         raise ValueError(f"no jax.distributed coordinator: set {ENV_COORDINATOR}=host:port, {ENV_NUM_PROCESSES} and "
                          f"{ENV_PROCESS_ID}, or launch under SLURM (srun) or Open MPI (mpirun) ({e})") from None
     except RuntimeError as e:
-        raise RuntimeError(f"{e} Call flapjax.sharding.initialize() before anything computes (importing "
-                           "flapjax.design, flapjax.hover or flapjax.control computes).") from None
+        raise RuntimeError(f"{e} Call flapjax.sharding.initialize() before anything computes (building a "
+                           "problem or calling a solver does; importing flapjax does not).") from None
     return jax.process_count()
 
 

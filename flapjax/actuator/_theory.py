@@ -17,6 +17,7 @@ import optimistix as optx
 from jaxtyping import Array, Float
 
 from ._model import System
+from ..linalg import ImplicitAdjoint
 from ..status import Status
 
 __all__ = [
@@ -142,6 +143,7 @@ def amplitude_residual(A, Omega, s: System, V):
 
 
 _NEWTON = optx.Newton(rtol=1e-13, atol=1e-13)
+_IFT = ImplicitAdjoint()  # the implicit derivative without lineax's checked solves (no host callback)
 
 
 def amplitude(Omega, s: System, V, *, return_status: bool = False):
@@ -164,7 +166,8 @@ def amplitude(Omega, s: System, V, *, return_status: bool = False):
     a2 = jnp.sqrt(s.K_u * V / s.B_2) / Omega
     y0 = jnp.log(jnp.minimum(a1, a2))
     sol = optx.root_find(
-        lambda y, args: _log_gain_residual(y, *args), _NEWTON, y0, args=(Omega, s, V), throw=False, max_steps=200
+        lambda y, args: _log_gain_residual(y, *args), _NEWTON, y0, args=(Omega, s, V), throw=False, max_steps=200,
+        adjoint=_IFT,
     )
     A = jnp.exp(sol.value)
     if return_status:
@@ -206,7 +209,7 @@ def amplitude_multiple_scales(Omega, s: System, V):
         sigma = (Omega - wn) / eps
         return y + 0.5 * jnp.log((mu + _FOUR_3PI * A * wn) ** 2 + sigma**2) - jnp.log(k / (2 * wn))
 
-    sol = optx.root_find(res, _NEWTON, jnp.log(A0), throw=False, max_steps=200)
+    sol = optx.root_find(res, _NEWTON, jnp.log(A0), throw=False, max_steps=200, adjoint=_IFT)
     return jnp.exp(sol.value)
 
 
@@ -237,7 +240,8 @@ def peak(s: System, V, *, return_status: bool = False):
         )
         return jnp.stack([r1, r2])
 
-    sol = optx.root_find(res, _NEWTON, jnp.stack([jnp.zeros(()), jnp.log(An)]), throw=False, max_steps=200)
+    sol = optx.root_find(res, _NEWTON, jnp.stack([jnp.zeros(()), jnp.log(An)]), throw=False, max_steps=200,
+                         adjoint=_IFT)
     Wp, Ap = wn * jnp.exp(sol.value[0]), jnp.exp(sol.value[1])
     if return_status:
         ok = (sol.result == optx.RESULTS.successful) & jnp.isfinite(Wp) & jnp.isfinite(Ap)

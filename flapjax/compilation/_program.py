@@ -9,6 +9,7 @@ import time
 import equinox as eqx
 import jax
 
+from .._x64 import require_x64
 from . import _prefetch
 from ._folder import cache_dir
 from ._keys import (_aval, _environment, _for_backend, _module_source, _options_from_key, _options_line, _settings,
@@ -67,6 +68,7 @@ def program(fn=None, *, name: str | None = None, compiler_options: dict | None =
         leaves, treedef = jax.tree_util.tree_flatten((args, kwargs))
         if any(isinstance(x, jax.core.Tracer) for x in leaves):
             return fn(*args, **kwargs)
+        require_x64()  # float64 turned off since import: one error, not single-precision numbers
         return _call(fn, jitted, label, args, kwargs, leaves, treedef)
 
     def output_shapes(*args, **kwargs):

@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 from jaxtyping import Array, Float, Int
 
+from .._x64 import require_x64
 from ..status import Status
 
 __all__ = ["LQRResult", "dare", "dlqr", "riccati_residual", "stein_solve", "smooth_max", "smooth_spectral_radius",
@@ -179,6 +180,7 @@ def dlqr(A, B, Q, R, *, max_iter: int = 100, tol: float = 1e-15) -> LQRResult:
     Returns:
         :class:`LQRResult`; S and K are zeros (never NaN) where ``status != OK``.
     """
+    require_x64()
     return _dlqr(*(jnp.asarray(X, jnp.float64) for X in (A, B, Q, R)), int(max_iter), float(tol))
 
 

@@ -63,7 +63,7 @@ def evaluate(
     x: DesignVariables,
     wing: Wing,
     actuator: Actuator,
-    aero: Aero = Aero(),
+    aero: Aero | None = None,
     *,
     frequency_hz=None,
     method: str = "analytic",
@@ -73,7 +73,8 @@ def evaluate(
 
     Arguments:
         x: the design variables.
-        wing, actuator, aero: the base parameters the design modifies.
+        wing, actuator, aero: the base parameters the design modifies (``aero=None``:
+            :class:`~flapjax.actuator.Aero`'s defaults).
         frequency_hz: drive frequency; ``None`` locks it to ω_n of the design.
         method: ``"analytic"`` (eq. (31) amplitude, eqs. (42)-(44) energetics) or
             ``"simulated"`` (eq. (11) integrated with diffrax).
@@ -83,7 +84,7 @@ def evaluate(
         :class:`Metrics` (jit/vmap/grad-able).
     """
     w, a = apply(x, wing, actuator)
-    s = lump(w, a, aero)
+    s = lump(w, a, Aero() if aero is None else aero)
     V = x.amplitude
     Omega = rz.natural_frequency(s) if frequency_hz is None else 2 * jnp.pi * jnp.asarray(frequency_hz, dtype=jnp.float64)
     if method == "analytic":

@@ -48,8 +48,8 @@ class Vehicle(eqx.Module):
     frequency_hz: Float[Array, ""]
     lock_frequency: bool = eqx.field(static=True, default=True)
 
-    def __init__(self, wing, actuator, aero=Aero(), drive_amplitude=6.0, frequency_hz=30.0, lock_frequency=True):
-        self.wing, self.actuator, self.aero = wing, actuator, aero
+    def __init__(self, wing, actuator, aero=None, drive_amplitude=6.0, frequency_hz=30.0, lock_frequency=True):
+        self.wing, self.actuator, self.aero = wing, actuator, Aero() if aero is None else aero  # (no array at import)
         self.drive_amplitude, self.frequency_hz = jnp.asarray(drive_amplitude, jnp.float64), jnp.asarray(frequency_hz, jnp.float64)
         self.lock_frequency = bool(lock_frequency)
 

@@ -31,6 +31,7 @@ import functools
 import equinox as eqx
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jaxtyping import Array, Float
 
 __all__ = [
@@ -119,7 +120,7 @@ def _vee(m):
     return jnp.stack([m[2, 1], m[0, 2], m[1, 0]])
 
 
-_SPAN_SIGN = jnp.array([1.0, -1.0])  # left wing spans +y_w, right -y_w
+_SPAN_SIGN = np.array([1.0, -1.0])  # left wing spans +y_w, right -y_w (NumPy: no JAX array at import)
 
 
 def body_poses(p: HoverParams, q: Float[Array, "8"]):

@@ -163,18 +163,25 @@ def test_every_command_has_allow_failures_quiet_and_verbose():
 
 
 def test_failed_solve_inside_a_program_is_nan_not_an_exception():
-    """``import flapjax`` sets EQX_ON_ERROR=nan: lineax's non-finite-input check (as inside optimistix's
-    implicit derivative, where it crashed a four-bar co-design) returns NaN for the status tests, and the
-    program holds no host callback, so the compilation cache can store it."""
+    """Under equinox's default error mode (``EQX_ON_ERROR`` unset: raise), which ``import flapjax`` leaves
+    alone: the analytic co-design's derivative program (eq. (31)'s root in log A, differentiated by the
+    implicit function theorem) holds no host callback, so the compilation cache can store it and a
+    singular derivative is a NaN for the status tests, not an exception (as inside optimistix's own
+    implicit derivative, where it crashed a four-bar co-design)."""
     import subprocess
     import sys
 
-    code = ("import flapjax, jax, jax.numpy as jnp, lineax as lx, os\n"
-            "f = jax.jit(lambda A: lx.linear_solve(lx.MatrixLinearOperator(A), jnp.ones(2)).value)\n"
-            "x = f(jnp.full((2, 2), jnp.nan))\n"
-            "assert not bool(jnp.any(jnp.isfinite(x))), x\n"
-            "assert 'callback' not in f.lower(jnp.eye(2)).as_text()\n"
-            "print(os.environ['EQX_ON_ERROR'])\n")
+    code = ("import os, sys\n"
+            "sys.path.insert(0, 'tests')\n"
+            "import jax, jax.numpy as jnp\n"
+            "import flapjax\n"
+            "from flapjax.actuator import _theory as rz\n"
+            "from zd_fixtures import system\n"
+            "s = system(5)\n"
+            "g = jax.jit(jax.grad(lambda Om, V: rz.amplitude(Om, s, V), argnums=(0, 1)))\n"
+            "assert 'callback' not in g.lower(200.0, 6.0).as_text()\n"
+            "assert all(bool(jnp.isfinite(v)) for v in g(200.0, 6.0))\n"
+            "print(os.environ.get('EQX_ON_ERROR'))\n")
     env = {k: v for k, v in __import__("os").environ.items() if k != "EQX_ON_ERROR"}
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
-    assert r.returncode == 0 and r.stdout.strip() == "nan", r.stderr[-2000:]
+    assert r.returncode == 0 and r.stdout.strip() == "None", r.stderr[-2000:]
