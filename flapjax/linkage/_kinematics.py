@@ -378,7 +378,8 @@ def j_design(lk: Linkage, n_nodes: int = 64) -> Array:
     Down- and upstroke velocities are matched at equal wing angle by inverting eq. (1)
     on each branch; Gauss-Legendre quadrature in ``theta`` with ``phi = -phi0 cos theta``
     (``d phi = phi0 sin theta d theta``). Differentiable in the link lengths and gear ratio.
-    The measured quadrature error is below 1e-12 relative at 64 nodes (tests/test_linkage.py).
+    Spectral convergence: 32 and 64 nodes agree to 1e-12 relative, and 64 nodes match scipy's adaptive
+    quadrature to 1e-8 (``tests/linkage/test_linkage.py::test_j_design_against_scipy_and_quadrature_convergence``).
     """
     st = stroke(lk)
     theta, w, _, gd, gu = j_design_curves(lk, n_nodes, st)
