@@ -3,9 +3,9 @@ over its compile and run: each time the run exits 130 within 2 s, with no crash 
 
 One cold run with its output to a pipe comes first: it checks the line per stage and the compile notices, and
 measures each stage's duration; the 5 moments are placed in the stages of that run (a stage is recognised on
-the terminal by its name in the stage bar). The runs inherit the suite's XLA flags (-O0: shorter compiles);
+the terminal by its name in the stage bar; MOMENTS). The runs inherit the suite's XLA flags (-O0: shorter compiles);
 tests/core/test_interrupt.py covers a full-length XLA compile, a long compiled program and a C call that never
-returns. Cost: about 1 + (0.1 + 0.6 + 1.5 + 2.5 + 3.5) / 5 cold runs (8 to 15 minutes on 2 shared cores)."""
+returns. Cost: about 3.5 cold runs (7 to 15 minutes on 2 shared cores)."""
 
 from __future__ import annotations
 
@@ -33,8 +33,11 @@ wingbeats = 10
 samples = 100
 """
 STAGES = ("limit cycle", "Floquet multipliers", "LQR weights", "recovery", "trajectory")
-MOMENTS = (("limit cycle", 0.1), ("limit cycle", 0.6), ("Floquet multipliers", 0.5), ("LQR weights", 0.5),
-           ("recovery", 0.5))  # (stage, fraction of its measured duration)
+# (stage, fraction of its duration in the measured run, at most this many seconds): a later run may be several
+# times faster than the measured one (the machine's load), so the moments after the first stage stay early in
+# their stage (each begins with a compile of 10 s or more)
+MOMENTS = (("limit cycle", 0.02, 2.0), ("limit cycle", 0.4, 60.0), ("Floquet multipliers", 0.3, 3.0),
+           ("LQR weights", 0.3, 3.0), ("recovery", 0.3, 2.0))
 FLAPJAX = str(Path(sys.executable).with_name("flapjax"))
 
 
@@ -74,11 +77,11 @@ def test_ctrl_c_on_a_terminal_during_a_cold_vehicle_run(tmp_path, capsys):
 
     # Ctrl-C on a terminal at each moment, each run cold
     results = []
-    for i, (stage, fraction) in enumerate(MOMENTS):
+    for i, (stage, fraction, most) in enumerate(MOMENTS):
         seen = {}
         marker = f", {stage}".encode()  # the running stage's name in the bar: "... [00:12, limit cycle: ...]"
 
-        def press(output, now, marker=marker, wait=fraction * duration[stage], seen=seen):
+        def press(output, now, marker=marker, wait=min(fraction * duration[stage], most), seen=seen):
             if "t" not in seen and marker in output:
                 seen["t"] = now
             return "t" in seen and now - seen["t"] >= wait
@@ -87,9 +90,10 @@ def test_ctrl_c_on_a_terminal_during_a_cold_vehicle_run(tmp_path, capsys):
         r = run_on_a_terminal([FLAPJAX, "vehicle", str(cfg), "--out", str(out), "--no-plots", "--allow-failures"],
                               _env(tmp_path / f"cache-{i}"), press=press, timeout=3 * total)
         text = r["output"].decode(errors="replace")
-        results.append((stage, fraction, r["pressed"], r["code"], r["to_exit"]))
+        results.append((stage, r["pressed"], r["code"], r["to_exit"]))
+        wait = min(fraction * duration[stage], most)
         with capsys.disabled():
-            print(f"Ctrl-C {r['pressed'] or float('nan'):.1f} s into the run ({stage} + {fraction:.0%}): "
+            print(f"Ctrl-C {r['pressed'] or float('nan'):.1f} s into the run ({wait:.1f} s after {stage!r} showed on the bar): "
                   f"exit {r['code']} {r['to_exit'] or float('nan'):.2f} s later")
         assert r["pressed"] is not None, f"the stage {stage!r} never showed on the terminal:\n{text[-3000:]}"
         assert r["code"] == 130 and not r["killed"], text[-3000:]
