@@ -159,7 +159,7 @@ def _wingbeat_positional(p, x, u, steps, k):
 
 # counted, so a test can check that new values do not retrace (eqx.debug.get_num_traces)
 _wingbeat_counted = eqx.debug.assert_max_traces(_wingbeat_positional, max_traces=None)
-_wingbeat_jit = program(_wingbeat_counted, name="flapjax.hover.wingbeat")  # always call positionally: (p, x, u, steps, k)
+_wingbeat_jit = program(_wingbeat_counted, name="flapjax.hover.wingbeat", what="the wingbeat map")  # always call positionally: (p, x, u, steps, k)
 
 
 def wingbeat_nodes(p: HoverParams, x, u, steps: int = DEFAULT_STEPS, k: int = 1):
@@ -214,7 +214,7 @@ def poincare_jacobians(p: HoverParams, x, u, steps: int = DEFAULT_STEPS, k: int 
     return _jacobians_jit(p, jnp.asarray(x, jnp.float64), jnp.asarray(u, jnp.float64), int(steps), int(k))
 
 
-@program
+@program(what="the wingbeat map with its Jacobians")
 def _jacobians_jit(p, x, u, steps, k):
 
     def f(x_, u_):

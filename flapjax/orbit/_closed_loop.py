@@ -26,7 +26,7 @@ error fell below the fraction within the run), ``saturated`` (the inputs sat at 
 of the run and it did not recover) and ``not_recovered`` (it did not fall below the fraction within the run)."""
 
 
-@program
+@program(what="the closed loop over the wingbeats")
 def _scan(m: AbstractWingbeatMap, y_star, v_star, K, Y0, n_beats: int):
     T_star = m.period(v_star)
 

@@ -123,5 +123,5 @@ def newton(prob: Shooting, z0, c_fixed, rtol, atol, max_steps, line_search=False
     return sol.value, ok, steps + sol.stats["num_steps"], jnp.max(jnp.abs(r)), st
 
 
-solve_shooting = program(newton, name="flapjax.orbit.newton")
+solve_shooting = program(newton, name="flapjax.orbit.newton", what="the limit cycle's shooting Newton")
 """:func:`newton` as one compiled program (cached across runs)."""

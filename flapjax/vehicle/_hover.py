@@ -81,7 +81,7 @@ def peak_voltage(p: VehicleParams, u):
     return jnp.max(jnp.abs(u[:, :-1]), axis=1)
 
 
-@program(compiler_options=FAST_COMPILE)
+@program(compiler_options=FAST_COMPILE, what="the clamped drive's settling wingbeats")
 def _settle(p, y0, u, T, n, steps):
     pc = dataclasses.replace(p, clamped=True)
 
@@ -92,7 +92,7 @@ def _settle(p, y0, u, T, n, steps):
     return jax.lax.scan(body, y0, None, length=n)[0]
 
 
-@program
+@program(what="the wingbeat map with its Jacobians")
 def _jacobians(p, y, u, T, steps):
     def f(y_, u_, T_):
         y1, _, st = wingbeat(p, y_, u_, T_, steps=steps)

@@ -121,7 +121,7 @@ def _cycle_positional(p, y0, u, T, steps):
 
 # counted, so a test can check that new values do not retrace (eqx.debug.get_num_traces)
 _cycle_counted = eqx.debug.assert_max_traces(_cycle_positional, max_traces=None)
-_cycle_jit = program(_cycle_counted, name="flapjax.vehicle.cycle")  # always positional: (p, y0, u, T, steps)
+_cycle_jit = program(_cycle_counted, name="flapjax.vehicle.cycle", what="the wingbeat with its energy integrals")  # always positional: (p, y0, u, T, steps)
 
 
 def cycle(p: VehicleParams, y0, u, T, steps: int = DEFAULT_STEPS):
