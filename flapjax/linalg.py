@@ -153,6 +153,9 @@ class ImplicitAdjoint(optx.AbstractAdjoint):
     """
 
     def apply(self, primal_fn, rewrite_fn, inputs, tags):
+        """optimistix's adjoint interface: ``primal_fn(inputs) -> (root, residual)`` with the derivative of
+        the root by the rule above, ``rewrite_fn(root, residual, inputs)`` the function whose zero it is
+        (``tags``, lineax's structure hints, are not needed by a dense solve)."""
         del tags
         inputs = inputs + (functools.partial(eqxi.while_loop, kind="lax"),)
         return _implicit_solution(primal_fn, rewrite_fn, inputs)
