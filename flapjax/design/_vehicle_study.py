@@ -49,11 +49,13 @@ def _settings(d: dict) -> dict:
 
 
 def _options(s, *, starts=None, seed=None, spread="base"):
+    from ..linalg import batched_lapack
+
     # the starts run without the polish; the picked optimum is polished once (_polish_options)
     return opt.SolverOptions(starts=int(starts or s["starts"]), seed=int(s["seed"] if seed is None else seed),
                              start_spread=s["start_spread"] if spread == "base" else spread, inner_solver="lbfgs",
                              outer=int(s["outer"]), inner=int(s["inner"]), polish=False, track_best=True,
-                             map_starts=True)
+                             map_starts=not batched_lapack())  # flapjax.linalg: the XLA:CPU switch
 
 
 def _polish_options(s):

@@ -149,15 +149,17 @@ def _design(setup, newton_steps, chord_steps, fixed, element):
 def _spectral_radii(A, B, thetas):
     """Closed-loop spectral radius of every design [n] for every weight candidate [c]: (n, c).
 
-    Its own program, one (design, candidate) pair after another (``lax.map``): a vmapped batch of DAREs
+    Its own program, one (design, candidate) pair after another unless :func:`flapjax.linalg.batched_lapack`
+    (:func:`flapjax.linalg.mapped`): a vmapped batch of DAREs
     (the doubling iteration with LAPACK solves inside a while loop) can stall XLA:CPU's thread pool
     (:mod:`flapjax.linalg`; the history is in the development notes); mapped, it runs."""
     from ..control._weights import lqr_objective
+    from ..linalg import mapped
     from ._vehicle_design import expand_weights
 
     n, c = A.shape[0], thetas.shape[0]
     pairs = (jnp.repeat(A, c, axis=0), jnp.repeat(B, c, axis=0), jnp.tile(thetas, (n, 1)))
-    rho = jax.lax.map(lambda t: lqr_objective(expand_weights(t[2]), t[0], t[1], 200.0)[1][0], pairs)
+    rho = mapped(lambda t: lqr_objective(expand_weights(t[2]), t[0], t[1], 200.0)[1][0], pairs)
     return rho.reshape(n, c)
 
 

@@ -160,6 +160,11 @@ class LimitCycleProblem(AbstractProblem):
     held: tuple = eqx.field(static=True)
     newton: tuple = eqx.field(static=True)  # (rtol, atol, max_steps)
 
+    def __check_init__(self):
+        from .._choices import check_choice
+
+        check_choice("LimitCycleProblem", "which", self.which, ("min_power", "min_frequency"))
+
     @property
     def variables(self):
         return tuple(SHAPE_NAMES[i] for i in self.held)

@@ -10,8 +10,9 @@ square with four free control coordinates (lift, pitch, roll and yaw balance). M
 Solver (:func:`newton`): optionally a globalised phase first, Newton steps (LU) with a backtracking Armijo
 line search on 0.5 |r|^2 (``optimistix.least_squares`` with :class:`LineSearchNewton`, no derivative
 through its iterations), then a plain Newton ``optimistix.root_find`` from its result (one step when
-converged) whose implicit-function-theorem adjoint (``optimistix.ImplicitAdjoint``) carries the derivative
-of the root with respect to the map's parameters: never an unrolled loop.
+converged) whose implicit-function-theorem adjoint (:class:`flapjax.linalg.ImplicitAdjoint`: optimistix's, with the
+implicit derivative solved densely and no checked solve, so no host callback under any equinox error mode) carries
+the derivative of the root with respect to the map's parameters: never an unrolled loop.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import numpy as np
 import optimistix as optx
 
 from ..compilation import program
+from ..linalg import ImplicitAdjoint
 from ._map import NEUTRAL_STATES, AbstractWingbeatMap
 
 __all__ = ["Shooting", "LineSearchNewton", "newton", "solve_shooting"]
@@ -117,7 +119,7 @@ def newton(prob: Shooting, z0, c_fixed, rtol, atol, max_steps, line_search=False
         z1 = jax.lax.stop_gradient(jnp.where(jnp.all(jnp.isfinite(ls.value)), ls.value, z0))
         steps = ls.stats["num_steps"]
     sol = optx.root_find(fn, optx.Newton(rtol=rtol, atol=atol, linear_solver=lx.LU()), z1,
-                         args=c_fixed, max_steps=max_steps, throw=False, adjoint=optx.ImplicitAdjoint())
+                         args=c_fixed, max_steps=max_steps, throw=False, adjoint=ImplicitAdjoint())
     r, st = prob.residual(sol.value, c_fixed)
     ok = (sol.result == optx.RESULTS.successful) & jnp.all(jnp.isfinite(sol.value))
     return sol.value, ok, steps + sol.stats["num_steps"], jnp.max(jnp.abs(r)), st
