@@ -25,3 +25,12 @@ if _run:
     os.environ.pop("FLAPJAX_NO_CACHE", None)
 else:
     os.environ["FLAPJAX_NO_CACHE"] = "1"
+
+
+def pytest_collection_modifyitems(config, items):
+    """The CLI/subprocess and docs lanes (markers ``cli``, ``docs``) sit outside the fast lane: they count as slow."""
+    import pytest
+
+    for item in items:
+        if item.get_closest_marker("cli") or item.get_closest_marker("docs"):
+            item.add_marker(pytest.mark.slow)

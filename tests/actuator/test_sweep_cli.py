@@ -103,6 +103,7 @@ def test_bad_chunk_size_is_one_line(tmp_path, capsys):
     assert len(err) == 1 and "--chunk-size: must be a positive integer" in err[0]
 
 
+@pytest.mark.cli
 def test_python_api_takes_a_dict_a_path_or_a_config(tmp_path):
     import tomllib
 

@@ -39,6 +39,7 @@ def _check(out, scale):
     assert out["n"] == 3
 
 
+@pytest.mark.cli
 def test_reuse_across_processes_keys_and_corruption(tmp_path):
     first, err1 = _run(tmp_path)
     _check(first, 1.0)
@@ -79,6 +80,7 @@ def test_reuse_across_processes_keys_and_corruption(tmp_path):
     assert len(err) == 1 and err[0].startswith("warning: compilation cache"), err
 
 
+@pytest.mark.cli
 def test_prefetch_loads_the_last_runs_programs(tmp_path):
     pre = {"FLAPJAX_TEST_PREFETCH": "1"}
     first, err1 = _run(tmp_path, env_extra=pre)
@@ -241,6 +243,7 @@ def test_ahead_prepares_in_the_background_and_the_call_waits_for_it():
     assert not [k for k in _prefetch._PENDING if k.startswith("tests.core.ahead")]
 
 
+@pytest.mark.cli
 def test_a_changed_user_class_is_not_served_the_old_program(tmp_path):
     # The program's own file is unchanged; the class of its argument lives in another file, which changes
     (tmp_path / "userprob.py").write_text("import equinox as eqx, jax\n\nclass M(eqx.Module):\n    a: jax.Array\n\n"

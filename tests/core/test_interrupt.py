@@ -17,6 +17,8 @@ import pytest
 
 from _pty import CRASH_SIGNS, run_on_a_terminal
 
+pytestmark = pytest.mark.cli  # subprocesses and terminals: the CLI lane
+
 # MODE picks how the stand-in study spends its time once it has printed "started"
 STAND_IN = r'''
 import ctypes, os, sys, threading, time

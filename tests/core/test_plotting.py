@@ -244,6 +244,7 @@ def test_actuator_figures(tmp_path):
 # ------------------------------------------------------------------ matplotlib's settings are the user's
 
 
+@pytest.mark.cli
 def test_importing_flapjax_and_saving_figures_leaves_the_backend_and_pyplot_alone(tmp_path):
     code = textwrap.dedent(f"""
         import sys

@@ -13,6 +13,8 @@ import pytest
 
 from _pty import run_on_a_terminal
 
+pytestmark = pytest.mark.cli  # subprocesses and terminals: the CLI lane
+
 STAND_IN = r'''
 import os, sys, time
 import jax.numpy as jnp

@@ -153,6 +153,7 @@ def test_sweep_killed_and_resumed_matches_a_clean_run(tmp_path, capsys):
     assert len(err) == 1 and "--out: holds chunks of a different run" in err[0]
 
 
+@pytest.mark.cli
 def test_same_config_twice_gives_identical_numbers(tmp_path):
     cfg = tmp_path / "c.toml"
     cfg.write_text(CONFIG.replace("step = 0.05", "step = 0.5"))

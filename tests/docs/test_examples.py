@@ -17,6 +17,7 @@ def test_every_subsystem_page_has_an_example_with_its_output():
     assert any("flapjax.optimize" in c for c, _ in pages["development"]), "no example of the optimisation core"
 
 
+@pytest.mark.docs
 @pytest.mark.parametrize(
     "page, i, code, expected",
     [pytest.param(*case, id=f"{case[0].stem}-{case[1]}",

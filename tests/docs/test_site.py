@@ -13,6 +13,8 @@ import pytest
 
 from _markdown import ROOT
 
+pytestmark = pytest.mark.docs
+
 # guide page -> (config kind, its top-level tables documented there; None: all)
 PAGES = {
     "actuator": ("sweep", None),
