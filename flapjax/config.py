@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 __all__ = [
+    "toml_text",
     "ConfigError",
     "Field",
     "configs_dir",
@@ -531,6 +532,22 @@ def _md_text(text: str) -> str:
     return "".join(p if p.startswith("`") else p.replace("*", "\\*") for p in parts)
 
 
+def toml_text(v) -> str:
+    """A config value as TOML writes it (booleans lower case, floats short, strings quoted; ``None`` as "–"),
+    as the config reference shows defaults and shipped values."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, str):
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, list):
+        return "[" + ", ".join(toml_text(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{}" if not v else "{" + ", ".join(f"{_bare(str(a))} = {toml_text(b)}" for a, b in v.items()) + "}"
+    return "–" if v is None else str(v)
+
+
 def reference_markdown(kind: str, tables: tuple[str, ...] | None = None) -> str:
     """The config reference of a kind as a markdown table (the docs' guide pages are built from it).
 
@@ -555,18 +572,7 @@ def reference_markdown(kind: str, tables: tuple[str, ...] | None = None) -> str:
     if tables is None:
         tables = tuple(schema)
 
-    def show(v) -> str:
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, float):
-            return f"{v:g}"
-        if isinstance(v, str):
-            return json.dumps(v, ensure_ascii=False)
-        if isinstance(v, list):
-            return "[" + ", ".join(show(x) for x in v) + "]"
-        if isinstance(v, dict):
-            return "{}" if not v else "{" + ", ".join(f"{_bare(str(a))} = {show(b)}" for a, b in v.items()) + "}"
-        return "–" if v is None else str(v)
+    show = toml_text
 
     def num(x) -> str:
         return str(int(x)) if float(x).is_integer() and abs(x) < 1e12 else f"{x:g}"

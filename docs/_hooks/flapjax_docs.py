@@ -190,28 +190,11 @@ def on_page_markdown(markdown, page, config, files, **kwargs):
 _CELL = re.compile(r"(?<!\\)\|")
 
 
-def _show(v) -> str:
-    """A TOML value as :func:`flapjax.config.reference_markdown` shows defaults."""
-    import json
-
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, float):
-        return f"{v:g}"
-    if isinstance(v, str):
-        return json.dumps(v, ensure_ascii=False)
-    if isinstance(v, list):
-        return "[" + ", ".join(_show(x) for x in v) + "]"
-    if isinstance(v, dict):
-        return "{" + ", ".join(f"{a} = {_show(b)}" for a, b in v.items()) + "}"
-    return str(v)
-
-
 def _with_shipped(table: str, file: str) -> str:
     """The config reference ``table`` with a column after "default": the value ``file`` (a shipped
     config, relative to the repository) sets for a key where it differs from the default (bold);
     blank where the file sets none or the default's."""
-    from flapjax.config import load_toml
+    from flapjax.config import load_toml, toml_text
 
     raw = load_toml(ROOT / file)
     missing = object()
@@ -234,7 +217,7 @@ def _with_shipped(table: str, file: str) -> str:
             cells.insert(3, "---")
         else:
             v = given(cells[0].strip("`")) if "[]" not in cells[0] else missing
-            shown = "" if v is missing else "`" + _show(v).replace("|", "\\|") + "`"
+            shown = "" if v is missing else "`" + toml_text(v).replace("|", "\\|") + "`"
             cells.insert(3, "" if shown == cells[2] else f"**{shown}**" if shown else "")
         out.append("| " + " | ".join(cells) + " |")
     return "\n".join(out) + "\n"
