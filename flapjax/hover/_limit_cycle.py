@@ -163,7 +163,7 @@ class LimitCycleProblem(AbstractProblem):
     def __check_init__(self):
         from .._choices import check_choice
 
-        check_choice("LimitCycleProblem", "which", self.which, ("min_power", "min_frequency"))
+        check_choice("LimitCycleProblem", "which", self.which, OBJECTIVES)
 
     @property
     def variables(self):
