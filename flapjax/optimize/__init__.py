@@ -16,10 +16,11 @@ from ._problem import AbstractProblem, Evaluation, stack_problems
 from ._solver import SolverOptions, kkt_blocks_central, polish, solve_starts
 from ._solve import (Result, objective_scale, parameter_values, polish_result, reoptimized_value, solve, solve_many, start_points,
                      with_central_blocks)
+from ._nonsmooth import NonsmoothOptions, NonsmoothResult, minimize_nonsmooth, min_norm_convex
 from ._checks import (SIGNIFICANT_ELASTICITY, check_sensitivities, elasticities, grid_check, local_check, nelder_mead,
                       optimality_check)
 
 __all__ = ["AbstractProblem", "Evaluation", "SolverOptions", "Result", "solve", "solve_many", "start_points",
            "objective_scale", "parameter_values", "reoptimized_value", "with_central_blocks", "polish_result", "polish", "kkt_blocks_central",
            "solve_starts", "stack_problems", "check_sensitivities", "elasticities", "SIGNIFICANT_ELASTICITY", "grid_check", "local_check", "nelder_mead",
-           "optimality_check"]
+           "optimality_check", "NonsmoothOptions", "NonsmoothResult", "minimize_nonsmooth", "min_norm_convex"]
