@@ -11,7 +11,7 @@ from ..hover import SCHEMA as HOVER_SCHEMA
 __all__ = ["KIND", "CONTROL_TABLES", "control_schema", "load_config"]
 
 # the tables of configs/control.toml that are not hover-model tables
-CONTROL_TABLES = ("control", "optimiser", "recovery", "basin")
+CONTROL_TABLES = ("control", "optimiser", "flight", "recovery", "basin")
 """The tables of ``configs/control.toml`` that are not hover-model tables."""
 
 _TABLES = {
@@ -19,18 +19,55 @@ _TABLES = {
         "state": Field(str, "reduced", choices=("reduced", "full"), doc="LQR state: 8-state quotient or all 12"),
         "limit_cycle_file": Field(str, "", doc="jacobians.json from `flapjax hover` to reuse; '' = solve"),
         "scaled": Field(bool, True, doc="weights on non-dimensional states (/ state_scale) and inputs (/ T_ref)"),
+        "weights": Field(str, "full", choices=("full", "diagonal"),
+                         doc="LQR weights: full Q = L L^T and diagonal R, or diagonal Q and R"),
     },
     "optimiser": {
-        "starts": Field(int, 8, positive=True, max=4096, doc="multi-start Adam runs (vmapped)"),
-        "steps": Field(int, 200, positive=True, max=1_000_000, doc="Adam steps per start, over all rounds"),
-        "rounds": Field(int, 10, positive=True, max=10_000, doc="sharpness-annealing rounds (outer rounds of the core)"),
-        "learning_rate": Field(float, 0.1, positive=True, doc="Adam learning rate on log weights"),
-        "sharpness_start": Field(float, 20.0, positive=True, doc="initial smooth-max sharpness"),
-        "sharpness_end": Field(float, 1e5, positive=True, doc="final smooth-max sharpness"),
-        "init_scale": Field(float, 1.0, nonnegative=True, doc="std of random initial log weights"),
+        "method": Field(str, "nonsmooth", choices=("nonsmooth", "adam"),
+                        doc="nonsmooth: screened starts, BFGS (weak Wolfe), gradient sampling on the exact radius; "
+                            "adam: projected Adam on the annealed smooth max (continuation)"),
+        "screen": Field(int, 1024, positive=True, max=1_000_000, doc="nonsmooth: random log weights screened"),
+        "starts": Field(int, 8, positive=True, max=4096, doc="BFGS starts (the best screened) or Adam starts"),
+        "max_iterations": Field(int, 200, positive=True, max=100_000, doc="nonsmooth: BFGS iterations per start"),
+        "penalty": Field(float, 100.0, positive=True,
+                         doc="weight of the flight spec's violations in the merit (exact penalty; Nelder-Mead too)"),
+        "steps": Field(int, 200, positive=True, max=1_000_000, doc="adam: Adam steps per start, over all rounds"),
+        "rounds": Field(int, 10, positive=True, max=10_000, doc="adam: sharpness-annealing rounds (outer rounds)"),
+        "learning_rate": Field(float, 0.1, positive=True, doc="adam: Adam learning rate on log weights"),
+        "sharpness_start": Field(float, 20.0, positive=True, doc="adam: initial smooth-max sharpness"),
+        "sharpness_end": Field(float, 1e5, positive=True, doc="adam: final smooth-max sharpness"),
+        "init_scale": Field(float, 0.6, nonnegative=True,
+                            doc="std of the random (screened or initial) log weights around identity weights"),
         "seed": Field(int, 0, nonnegative=True, doc="random seed of the starts"),
-        "baseline_max_evaluations": Field(int, 4000, positive=True, max=10_000_000, doc="Nelder-Mead evaluation budget"),
-        "log_weight_bound": Field(float, 3.0, doc="box |log q_i|, |log r_j| <= this (<= 0: the wide box +-20)"),
+        "baseline_max_evaluations": Field(int, 0, nonnegative=True, max=10_000_000,
+                                          doc="Nelder-Mead evaluation budget (0: the design's own count)"),
+        "compare_spectral_radius_only": Field(bool, True,
+                                              doc="also design for, and run the baseline on, the radius alone"),
+        "log_weight_bound": Field(float, 3.0, doc="box |theta_i| <= this on the log weights and Cholesky entries "
+                                                  "(<= 0: the wide box +-20)"),
+    },
+    "flight": {
+        "design": Field(bool, True, doc="the flight spec below constrains the weights (false: the radius alone)"),
+        **{name: Field(list, default, nonnegative=True,
+                       doc=f"[linear target, flight target] in wingbeats for the {label} perturbation (0: none)")
+           for name, label, default in (("pitch", "pitch", [5.0, 8.0]), ("roll", "roll", [24.0, 30.0]),
+                                        ("yaw_rate", "yaw-rate", [0.0, 0.0]),
+                                        ("lateral_velocity", "lateral-velocity", [15.0, 20.0]),
+                                        ("vertical_velocity", "vertical-velocity", [0.0, 0.0]),
+                                        ("forward_velocity", "forward-velocity", [0.0, 0.0]))},
+        "settle_fraction": Field(float, 0.005, positive=True, max=1.0,
+                                 doc="linear: the error is below this x initial from the linear target on"),
+        "free_beats": Field(int, 2, nonnegative=True, max=1000,
+                            doc="linear: inputs within the segment limits from this wingbeat on"),
+        "input_cap": Field(float, 2.5, min=1.0, doc="linear: inputs within this x the segment limits on every wingbeat"),
+        "max_period_change": Field(float, 0.05, positive=True, max=1.0,
+                                   doc="linear: |T_k / T* - 1| <= this on every wingbeat; flight: the same"),
+        "horizon": Field(int, 50, positive=True, max=10_000, doc="linear: wingbeats of the responses"),
+        "candidates": Field(int, 8, nonnegative=True, max=4096,
+                            doc="designs (BFGS ends, by merit) flown; the first that meets the flight targets "
+                                "(0: the best merit, not flown)"),
+        "max_saturated_beats": Field(int, 5, nonnegative=True, max=10_000,
+                                     doc="flight: a recovery saturated on more wingbeats misses its target"),
     },
     "recovery": {
         "wingbeats": Field(int, 50, positive=True, max=10_000, doc="closed-loop wingbeats per perturbation"),
@@ -69,6 +106,11 @@ def _check(values: dict, file) -> None:
     hover_check = get_kind("hover").check  # body.inertia, limit_cycle.fraction_bounds, ...
     if hover_check is not None:
         hover_check(values, file)
+    for name in ("pitch", "roll", "yaw_rate", "lateral_velocity", "vertical_velocity", "forward_velocity"):
+        v = values["flight"][name]
+        if len(v) != 2 or any(float(t) != int(t) for t in v):
+            raise ConfigError(file, f"flight.{name}", f"expected [linear target, flight target] in whole wingbeats, "
+                                                      f"got {v!r}")
     lc_file = values["control"]["limit_cycle_file"]
     if lc_file and not Path(lc_file).is_file():
         raise ConfigError(file, "control.limit_cycle_file", f"no such file: {lc_file}")

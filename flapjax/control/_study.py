@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import collections
 import concurrent.futures
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -85,15 +86,18 @@ def limit_cycle(config, params=None):
         f"solved ({lc.objective}, residual {lc.periodicity_residual:.1e})"
 
 
-def _dare_check(A, B, q, r):
-    """Relative difference of our DARE solution from scipy.linalg.solve_discrete_are."""
+def _dare_check(A, B, q, r, Q=None, R=None):
+    """Relative difference of our DARE solution from scipy.linalg.solve_discrete_are (weights Q, R, or
+    the diagonal ones q, r)."""
     import scipy.linalg
 
     from ._lqr import dlqr
 
-    d = dlqr(A, B, np.diag(q), np.diag(r))
+    Q = np.diag(q) if Q is None else np.asarray(Q)
+    R = np.diag(r) if R is None else np.asarray(R)
+    d = dlqr(A, B, Q, R)
     try:
-        S_ref = scipy.linalg.solve_discrete_are(A, B, np.diag(q), np.diag(r))
+        S_ref = scipy.linalg.solve_discrete_are(A, B, Q, R)
         return float(np.linalg.norm(np.asarray(d.S) - S_ref) / np.linalg.norm(S_ref))
     except (np.linalg.LinAlgError, ValueError):
         return None
@@ -109,6 +113,158 @@ def _loads_over_beats(p, sim, steps):
     ts, F, M = [t0[i] + np.asarray(d["t"][i]) for i in range(len(U))], np.asarray(d["force"]), np.asarray(d["moment"])
     W, S = float(p.weight), float(p.wing_length)
     return np.concatenate(ts), F.reshape(-1, 3) / W, M.reshape(-1, 3) / (W * S)
+
+
+FLIGHT_NAMES = tuple(PERTURBATIONS)
+
+
+def _flight_spec(rc, fc, P, sx, su, u_star):
+    """The flight spec of the weight design (:class:`flapjax.control.FlightSpec`) on the reduced, scaled
+    system: the ``[recovery]`` perturbations, the six time segments and the two derived left ones
+    (t_L2 = t_R1 + t_R2 - t_L1, t_L4 = t_R3 + t_R4 - t_L3) within ``[segment_min, segment_max]`` x their
+    cycle values, the period (the sum of the four right segments) within ``max_period_change``, and the
+    ``[flight]`` linear targets."""
+    from ._weights import flight_spec
+
+    u = np.asarray(u_star, float)
+    Z0 = np.stack([np.asarray(P)[:, PERTURBATIONS[name][0]] * rc[name] for name in FLIGHT_NAMES]) / np.asarray(sx)
+    C = np.vstack([np.eye(6), [1.0, 1.0, 0.0, 0.0, -1.0, 0.0], [0.0, 0.0, 1.0, 1.0, 0.0, -1.0]])
+    ref = np.concatenate([u, [u[0] + u[1] - u[4], u[2] + u[3] - u[5]]]) / float(su[0])  # cycle values, scaled
+    T = float(np.sum(u[:4])) / float(su[0])
+    return flight_spec(Z0, FLIGHT_NAMES, [int(fc[name][0]) for name in FLIGHT_NAMES], C,
+                       (float(rc["segment_min"]) - 1.0) * ref, (float(rc["segment_max"]) - 1.0) * ref,
+                       horizon=int(fc["horizon"]), settle_fraction=float(fc["settle_fraction"]),
+                       free_beats=int(fc["free_beats"]), input_cap=float(fc["input_cap"]),
+                       bounded={"period": ([1.0, 1.0, 1.0, 1.0, 0.0, 0.0], float(fc["max_period_change"]) * T)})
+
+
+def _flight_misses(met: dict, target: int, fc) -> str | None:
+    """Why a nonlinear recovery misses its flight target (``None``: it meets it)."""
+    if met["status"] != "ok":
+        return met["status"]
+    if met["wingbeats_to_1pct"] > target:
+        return f"{met['wingbeats_to_1pct']} > {target} beats to 1 %"
+    if met["saturated_beats"] > int(fc["max_saturated_beats"]):
+        return f"saturated on {met['saturated_beats']} > {int(fc['max_saturated_beats'])} beats"
+    if met["max_period_change"] > float(fc["max_period_change"]):
+        return f"period change {100 * met['max_period_change']:.1f} % > {100 * float(fc['max_period_change']):g} %"
+    return None
+
+
+def _fly(best, W, hmap, x_star, u_star, P, sx, su, scale_r, rc, fc, problem):
+    """The flight check: the design's candidates (its BFGS ends, by merit; ``flight.candidates`` of them)
+    on the nonlinear closed loop from the perturbations with a flight target, for (the largest target + 5)
+    wingbeats; the first candidate whose every such recovery is ok, reaches 1 % within its target,
+    saturates on at most ``max_saturated_beats`` beats and changes the period by at most
+    ``max_period_change`` is the design, else the one with the fewest misses (then by merit).
+
+    Returns:
+        ``(design, check)``: the :class:`WeightDesign` flown and the check's record (``None`` when there
+        is no check: no candidates, no flight targets or the continuation's design).
+    """
+    from .. import orbit
+
+    names = [nm for nm in FLIGHT_NAMES if int(fc[nm][1]) > 0]
+    cands = best.candidates[:int(fc["candidates"])]
+    if not names or not cands:
+        return best, None
+    beats = min(max(int(fc[nm][1]) for nm in names) + 5, max(int(rc["wingbeats"]), 5))
+    X0 = np.repeat(np.asarray(x_star, float)[None], len(names), axis=0)
+    for i, nm in enumerate(names):
+        X0[i, PERTURBATIONS[nm][0]] += rc[nm]
+    rows, pick = [], None
+    for j, c in enumerate(cands):
+        K_full = W.unscale_gain(c["K"], sx, su) @ P
+        runs = orbit.closed_loop(hmap, x_star, u_star, K_full, X0, beats)
+        recs, misses = {}, {}
+        for nm, run in zip(names, runs):
+            met = orbit.recovery_metrics(run, x_star, scale_r, P=P)
+            recs[nm] = {key: met[key] for key in ("status", "wingbeats_to_1pct", "saturated_beats", "max_period_change")}
+            why = _flight_misses(met, int(fc[nm][1]), fc)
+            if why is not None:
+                misses[nm] = why
+        rows.append({"candidate": j, "spectral_radius": c["spectral_radius"], "merit": c["merit"],
+                     "recoveries": recs, "misses": misses, "meets_targets": not misses})
+        if not misses:
+            pick = j
+            break  # the candidates are in merit order: the first that flies is the design
+    if pick is None:
+        pick = min(range(len(rows)), key=lambda i: (len(rows[i]["misses"]), rows[i]["merit"]))
+    c = cands[pick]
+    Ac = np.asarray(problem.A) - np.asarray(problem.B) @ c["K"]
+    status = best.status
+    if status == "ok" and (c["lqr_status"] != 0 or not c["spectral_radius"] < 1.0):
+        status = "unstable"
+    wd = dataclasses.replace(best, theta=c["theta"], q=c["q"], r=c["r"], K=c["K"], Q=c["Q"], R=c["R"],
+                             spectral_radius=c["spectral_radius"], merit=c["merit"], constraints=c["constraints"],
+                             multiplicity=W.top_multiplicity(Ac), status=status)
+    targets = {nm: [int(fc[nm][0]), int(fc[nm][1])] for nm in names}
+    return wd, {"chosen": pick, "beats": beats, "targets": targets, "candidates": rows,
+                "misses": rows[pick]["misses"] if pick < len(rows) else {}}
+
+
+def _design_summary(wd, best, res, nm, rho_only, flown, problem, opts, oc, fc, rho0) -> dict:
+    """The weight design's part of summary.json: objective, merit, the optimiser and its baselines, the
+    multiplicity of the top eigenvalue, the flight spec and the flight check."""
+    nonsmooth = best.method == "nonsmooth"
+    merit_note = (f"merit = spectral radius + {oc['penalty']:g} x sum of the flight spec's violations max(g, 0) "
+                  "(exact penalty; the radius alone without a flight spec)")
+    out = {
+        "objective": wd.spectral_radius,
+        "objective_note": ("objective: the exact spectral radius max|eig(A_r - B_r K)| of the design flown; "
+                           "design_best: the optimiser's best merit (what the Nelder-Mead baseline is compared with)"),
+        "merit": wd.merit,
+        "merit_note": merit_note,
+        "constraints": {name: {"value": float(v), "kind": "inequality", "satisfied": bool(v <= 1e-6)}
+                        for name, v in wd.constraints.items()},
+        "multiplicity": {**wd.multiplicity, "note": "moduli of eig(A - B K), largest first; within: how many lie "
+                                                    "within tol x rho of rho (a complex pair counts 2)"},
+        "design_best": {"spectral_radius": best.spectral_radius, "merit": best.merit,
+                        "evaluations": res.evaluations, "wall_s": res.wall_s,
+                        "multiplicity": best.multiplicity, "constraints": best.constraints},
+        "baseline": {"method": "flapjax.optimize.nelder_mead (adaptive) on the same merit (exact radius + penalty x "
+                               "violations), from identity weights, same box, the design's evaluation count",
+                     "spectral_radius": nm["spectral_radius"], "merit": nm["merit"], "evaluations": nm["evaluations"],
+                     "wall_s": nm["wall_s"], "message": nm["message"], "constraints": nm["constraints"]},
+        "flight_check": flown,
+        "sensitivity_to_log_weight_bound": None,
+    }
+    if nonsmooth:
+        out["optimiser"] = {"method": ("flapjax.optimize.minimize_nonsmooth: screened starts, BFGS with a weak "
+                                       "Wolfe line search (Lewis & Overton 2013), gradient sampling, on the exact "
+                                       "radius and the exact penalty"),
+                            "weights": problem.form, "screen": opts.screen, "starts": opts.starts,
+                            "max_iterations": opts.max_iter, "penalty": opts.penalty,
+                            "evaluations_by_phase": res.evaluations_by_phase, "stationarity": res.stationarity,
+                            "per_start": [{k_: s_[k_] for k_ in ("screened_merit", "merit", "iterations",
+                                                               "evaluations", "stop")} for s_ in res.starts],
+                            "compile_s": res.compile_s}
+        out["sensitivity_note"] = ("none: the optimal value is not differentiable at a non-smooth minimiser "
+                                   "(the moduli in multiplicity tie there)")
+    else:
+        sens = res.sensitivities
+        b_now = float(problem.upper[0])
+        out["sensitivity_to_log_weight_bound"] = float(sum(
+            sens[f"upper[{i}]"] if th >= b_now else -sens[f"lower[{i}]"]
+            for i, th in enumerate(best.theta) if abs(th) >= b_now)) if sens else None
+        out["objective_smoothed"] = res.objective
+        out["sensitivity_note"] = ("envelope sensitivities dF/d(A, B entries, bounds) of the smoothed objective at "
+                                   "the best Adam iterate (not a verified KKT point: read them as local slopes)")
+        out["optimiser"] = {"method": "flapjax.optimize.solve: projected Adam, vmapped multi-start, log-sum-exp "
+                                      "smooth max annealed over the rounds, best iterate by the exact radius",
+                            "weights": problem.form, "starts": opts.starts, "rounds": opts.outer,
+                            "steps_per_round": opts.inner,
+                            "per_start_spectral_radius": [s_["objective"] for s_ in res.starts],
+                            "sharpness": [oc["sharpness_start"], oc["sharpness_end"]], "compile_s": res.compile_s}
+    if rho_only is not None:
+        d, b = rho_only["design"], rho_only["baseline"]
+        out["spectral_radius_only"] = {
+            "note": "the same method and its Nelder-Mead baseline on the radius alone (no flight spec)",
+            "design": {"spectral_radius": d.spectral_radius, "evaluations": d.result.evaluations,
+                       "wall_s": d.result.wall_s, "multiplicity": d.multiplicity},
+            "baseline": {"spectral_radius": b["spectral_radius"], "evaluations": b["evaluations"],
+                         "wall_s": b["wall_s"], "message": b["message"]}}
+    return out
 
 
 def run(config=None):
@@ -139,8 +295,8 @@ def run(config=None):
     p = params_from_config(cfg_obj)
     k, steps = int(cfg["limit_cycle"]["segments_per_interval"]), int(cfg["limit_cycle"]["steps"])
     oc, rc, bc = cfg["optimiser"], cfg["recovery"], cfg["basin"]
-    bar = stages("control", ("limit cycle and Poincare Jacobians", "LQR weights", "recovery", "loads",
-                             "Nelder-Mead baseline", "basin of attraction"))
+    bar = stages("control", ("limit cycle and Poincare Jacobians", "LQR weights and Nelder-Mead baselines",
+                             "flight check of the candidates", "recovery", "loads", "basin of attraction"))
     t_start = time.perf_counter()
 
     x_star, u_star, lc_source = limit_cycle(cfg_obj, p)
@@ -165,24 +321,48 @@ def run(config=None):
     r0 = dlqr(At, Bt, np.eye(n), np.eye(m))
     rho0 = float(r0.spectral_radius)
     eig0 = np.linalg.eigvals(At - Bt @ np.asarray(r0.K))
-    problem = W.weight_problem(At, Bt, bound=bound, sharpness=(oc["sharpness_start"], oc["sharpness_end"]))
-    opts = W.weight_options(problem, starts=oc["starts"], steps=oc["steps"], rounds=oc["rounds"],
-                            lr=oc["learning_rate"], init_scale=oc["init_scale"], seed=oc["seed"])
-    # the Nelder-Mead baseline and the basin need nothing from the stages that follow them: they run in
-    # threads beside them (XLA releases the GIL; two programs, or a program and Python, share the cores)
+    fc = cfg["flight"]
+    flight = _flight_spec(rc, fc, P, sx, su, u_star) if fc["design"] else None
+    problem = W.weight_problem(At, Bt, bound=bound, sharpness=(oc["sharpness_start"], oc["sharpness_end"]),
+                               form=cfg["control"]["weights"], flight=flight)
+    if oc["method"] == "nonsmooth":
+        opts = W.nonsmooth_options(problem, screen=oc["screen"], starts=oc["starts"], max_iter=oc["max_iterations"],
+                                   init_scale=oc["init_scale"], seed=oc["seed"], penalty=oc["penalty"])
+    else:
+        opts = W.weight_options(problem, starts=oc["starts"], steps=oc["steps"], rounds=oc["rounds"],
+                                lr=oc["learning_rate"], init_scale=oc["init_scale"], seed=oc["seed"])
+    hmap = HoverMap(p, steps, k, float(rc["segment_min"]), float(rc["segment_max"]))  # the segment limits
+    # the basin needs nothing from the stages that follow it: it runs in a thread beside them (XLA releases
+    # the GIL; two programs, or a program and Python, share the cores)
     pool = concurrent.futures.ThreadPoolExecutor(max_workers=2, thread_name_prefix="flapjax-control")
     try:
-        nm_job = pool.submit(W.weight_baseline, problem, max_evaluations=oc["baseline_max_evaluations"])
-        wd = W.design_weights(problem, opts)
-        res = wd.result
+        best = W.design_weights(problem, opts)
+        res = best.result
+        rho_only = None
+        if oc["compare_spectral_radius_only"] and flight is not None:
+            alone = dataclasses.replace(problem, flight=None)
+            rho_only = {"problem": alone, "design": W.design_weights(alone, opts)}
+        # the baselines: Nelder-Mead on the same merit with the design's own evaluation count (or the
+        # configured budget), two at a time (one core each) and nothing else running, so that their wall
+        # times compare with the design's
+        budget = lambda d: int(oc["baseline_max_evaluations"]) or int(d.result.evaluations)  # noqa: E731
+        nm_job = pool.submit(W.weight_baseline, problem, max_evaluations=budget(best), penalty=oc["penalty"])
+        if rho_only is not None:
+            rho_only["baseline"] = pool.submit(W.weight_baseline, rho_only["problem"],
+                                               max_evaluations=budget(rho_only["design"]),
+                                               penalty=oc["penalty"]).result()
+        nm = nm_job.result()
+        bar.update(1)
+        # the flight check: the candidates (by merit) on the nonlinear closed loop; the first that meets the
+        # flight targets is the design
+        wd, flown = _fly(best, W, hmap, x_star, u_star, P, sx, su, scale_r, rc, fc, problem)
         bar.update(1)
         dare_err = {"identity_weights": _dare_check(At, Bt, np.ones(n), np.ones(m)),
-                    "optimised_weights": _dare_check(At, Bt, wd.q, wd.r)}
+                    "optimised_weights": _dare_check(At, Bt, wd.q, wd.r, wd.Q, wd.R)}
         K = W.unscale_gain(wd.K, sx, su)
         Acl = Ar - Br @ K
         eig1 = np.linalg.eigvals(Acl)
 
-        hmap = HoverMap(p, steps, k, float(rc["segment_min"]), float(rc["segment_max"]))  # the segment limits
         K_full = K @ P  # on the full state: u = u* - K P (x - x*)
 
         def basin_job():
@@ -227,8 +407,6 @@ def run(config=None):
         # the figures that do not show the basin are drawn while it runs (Study.save writes them)
         drawn = render_ahead(_figures(sims["pitch"], np.asarray(u_star), loads, eig0, eig1, [], errors),
                              busy=lambda: basin_future is not None and not basin_future.done())
-        nm = nm_job.result()
-        bar.update(1)
         basin_rows, basin_s = basin_future.result() if basin_future is not None else ([], None)
         bar.update(1)
     finally:
@@ -237,42 +415,30 @@ def run(config=None):
 
     code = Status.__members__.get(wd.status.upper(), Status.NOT_CONVERGED)  # the design's status string
     status = Status(max(int(code), int(st))).name.lower()
-    sens = res.sensitivities
-    # dF*/d(bound) (lower = -bound, upper = bound): the envelope terms of the bounds at which the design
-    # sits; interior terms vanish at a stationary point and are left out (the Adam iterate is not exactly one)
-    b_now = float(problem.upper[0])
-    d_bound = sum(sens[f"upper[{i}]"] if th >= b_now else -sens[f"lower[{i}]"]
-                  for i, th in enumerate(wd.theta) if abs(th) >= b_now)
-    summary = {"problem": "control: LQR weights minimising the closed-loop spectral radius (Vejdani 2022 Sec. 5.2)"}
+    cause = None if status == "ok" else f"the weight design or the Jacobians: {status}"
+    # a recovery that is not ok, or a missed flight target, is no success (the recoveries' own statuses)
+    from ..status import recovery_text
+
+    wb = max(int(rc["wingbeats"]), 5)
+    bad = [f"{r['perturbation']} {recovery_text(r, wb)}" for r in recovery if r["status"] != "ok"]
+    missed = [] if flown is None else [f"{nm_}: {why}" for nm_, why in flown["misses"].items()]
+    if status == "ok" and (bad or missed):
+        status, cause = "not_converged", "; ".join(bad + [f"flight target missed ({m_})" for m_ in missed])
+    summary = {"problem": ("control: LQR weights minimising the closed-loop spectral radius (Vejdani 2022 Sec. 5.2)"
+                           + (" subject to the flight spec (linear responses: settling, input limits, period "
+                              "change; exact penalty)" if flight is not None else ""))}
     summary.update(res.summary())
+    summary.update(_design_summary(wd, best, res, nm, rho_only, flown, problem, opts, oc, fc, rho0))
     summary.update({
-        "objective": wd.spectral_radius,
-        "objective_smoothed": res.objective,
-        "objective_note": ("objective: the exact spectral radius max|eig(A_r - B_r K)| at the design; "
-                           "objective_smoothed and the sensitivities are of the log-sum-exp smooth max at "
-                           f"sharpness {oc['sharpness_end']:g} (the last annealing stage), at the best Adam "
-                           "iterate (no KKT polish: the radius is not smooth where moduli tie)"),
-        "sensitivity_to_log_weight_bound": float(d_bound),
-        "sensitivity_note": ("envelope sensitivities dF/d(A, B entries, bounds) of the smoothed objective at the "
-                             "design (flapjax.optimize.Result.sensitivities); the bound one sums the terms of the "
-                             "bounds the design sits on. The design is the best Adam iterate of a non-smooth, "
-                             "multimodal problem, not a verified KKT point: read them as local slopes"),
         "status": status,
+        "cause": cause,
         "spectral_radius_initial": rho0,
         "spectral_radius": wd.spectral_radius,
         "q": wd.q,
         "r": wd.r,
+        "Q": wd.Q,
+        "R": wd.R,
         "K": K,
-        "baseline": {"method": "flapjax.optimize.nelder_mead (adaptive), exact spectral radius, from identity "
-                               "weights, same box",
-                     "spectral_radius": nm["spectral_radius"], "evaluations": nm["evaluations"],
-                     "wall_s": nm["wall_s"], "message": nm["message"]},
-        "optimiser": {"method": "flapjax.optimize.solve: projected Adam, vmapped multi-start, log-sum-exp smooth "
-                                "max with the sharpness annealed geometrically over the rounds, best iterate by "
-                                "the exact radius",
-                      "starts": opts.starts, "rounds": opts.outer, "steps_per_round": opts.inner,
-                      "per_start_spectral_radius": [s["objective"] for s in res.starts],
-                      "sharpness": [oc["sharpness_start"], oc["sharpness_end"]], "compile_s": res.compile_s},
         "recovery": recovery,
         "linear_prediction": lin,
         "basin": basin_rows,
@@ -292,12 +458,10 @@ def run(config=None):
         "total_wall_s": time.perf_counter() - t_start,
         "status_counts": {
             "recovery": dict(collections.Counter(r["status"] for r in recovery)),
-            "optimiser": dict(collections.Counter(s["status"] for s in res.starts)),
+            "optimiser": dict(collections.Counter(s_["status"] for s_ in res.starts)),
             "jacobians": count_status([int(st)]),
         },
     })
-    from ..status import recovery_text
-
     pr = next(r for r in recovery if r["perturbation"] == "pitch")
     headline = (f"control: {status}  rho {rho0:.4f} -> {wd.spectral_radius:.4f} ({res.evaluations} evals, "
                 f"{res.wall_s:.1f} s); Nelder-Mead {nm['spectral_radius']:.4f} ({nm['evaluations']} evals, "
@@ -311,4 +475,5 @@ def run(config=None):
                  data={"design": wd, "baseline": nm, "A_r": Ar, "B_r": Br, "A_scaled": At, "B_scaled": Bt,
                        "P": P, "K": K, "simulations": sims, "x_star": x_star, "u_star": u_star},
                  exempt=("baseline", "optimiser", "dare_vs_scipy_rel_error", "basin", "recovery",
-                         "open_loop_eigenvalues", "linear_prediction"))
+                         "open_loop_eigenvalues", "linear_prediction", "flight_check", "spectral_radius_only",
+                         "design_best", "cause", "multiplicity"))

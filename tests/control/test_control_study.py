@@ -77,7 +77,9 @@ def test_all_defaults_written_out_resolve_like_an_empty_config(tmp_path):
 def _small(tmp_path):
     f = tmp_path / "small.toml"
     f.write_text(f'[control]\nlimit_cycle_file = "{LIMIT_CYCLE}"\n'
-                 "[optimiser]\nstarts = 2\nsteps = 20\nrounds = 2\nbaseline_max_evaluations = 60\n"
+                 "[optimiser]\nscreen = 16\nstarts = 2\nmax_iterations = 5\nbaseline_max_evaluations = 60\n"
+                 "compare_spectral_radius_only = false\n"
+                 "[flight]\ncandidates = 1\nroll = [24, 3]\npitch = [5, 3]\nlateral_velocity = [15, 0]\n"
                  "[recovery]\nwingbeats = 3\n[basin]\nsamples = 0\n")
     return f
 
@@ -85,8 +87,14 @@ def _small(tmp_path):
 @pytest.mark.slow
 def test_control_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path, capsys):
     f, out = _small(tmp_path), tmp_path / "run"
-    assert main(["control", str(f), "--out", str(out)]) == 0
+    # 3 wingbeats cannot recover to 1 %: the study is not ok (exit 1), and says which recoveries failed
+    assert main(["control", str(f), "--out", str(out)]) == 1
     s = json.loads((out / "summary.json").read_text())
+    assert s["status"] == "not_converged" and s["recovery"][0]["status"] != "ok"
+    assert "pitch did not recover" in s["cause"] and "flight target missed" in s["cause"]
+    assert s["flight_check"]["candidates"][0]["meets_targets"] is False
+    assert s["evaluations"] == sum(s["optimiser"]["evaluations_by_phase"].values())
+    assert s["baseline"]["evaluations"] <= 60
     for key in ("problem", "objective", "design", "constraints", "sensitivities", "evaluations", "wall_s", "status",
                 "spectral_radius_initial", "spectral_radius", "q", "r", "K", "baseline", "recovery", "basin",
                 "dare_vs_scipy_rel_error", "provenance"):
