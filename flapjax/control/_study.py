@@ -33,10 +33,12 @@ PERTURBATIONS = {
 """Perturbation name -> (state index, label) of the recovery runs (yaw, x, y, z act on rates: their positions are neutral)."""
 
 README_FILES = {
-    "summary.json": "spectral radius before/after, weights q, r and gain K, the standard design keys (problem, "
-                    "objective, design, constraints, sensitivities, evaluations, wall_s, status), the Nelder-Mead "
-                    "baseline, recoveries (each with a status), basin of attraction, status counts, resolved config "
-                    "and provenance",
+    "summary.json": "spectral radius before/after, weights Q, R (q, r: their diagonals) and gain K, the standard "
+                    "design keys (problem, objective, design, constraints: the flight spec's, evaluations, wall_s, "
+                    "status, cause), the merit, the multiplicity of the top eigenvalue, the optimiser's best "
+                    "(design_best) and the Nelder-Mead baseline on the same merit, the same pair on the radius "
+                    "alone, the flight check of the candidates, recoveries (each with a status), basin of "
+                    "attraction, status counts, resolved config and provenance",
     "gain.json": "the gain K, reduction P, limit cycle (x*, u*) and reduced Jacobians A_r, B_r",
     "time_intervals.png": "controlled time intervals during the nose-down pitch recovery (cf. Vejdani Fig. 8)",
     "loads.png": "aero loads during the pitch recovery (cf. Vejdani Fig. 9)",

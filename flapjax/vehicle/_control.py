@@ -76,7 +76,8 @@ def stabilizability(A, B, tol: float = 1e-7) -> dict:
 
 
 def vehicle_lqr(A, B, sx, su, *, design: bool = True, starts: int = 4, steps: int = 100, rounds: int = 5,
-                lr: float = 0.1, bound: float = 3.0, seed: int = 0) -> dict:
+                lr: float = 0.1, bound: float = 3.0, seed: int = 0, method: str = "adam", screen: int = 256,
+                max_iter: int = 100) -> dict:
     """LQR gain of the vehicle's per-wingbeat map, identity weights or designed weights.
 
     Arguments:
@@ -84,13 +85,20 @@ def vehicle_lqr(A, B, sx, su, *, design: bool = True, starts: int = 4, steps: in
         design: optimise the diagonal weights (minimum closed-loop spectral radius,
             :func:`flapjax.control.design_weights`) or keep identity weights;
         starts, steps, rounds, lr, bound, seed: the weight design (:func:`flapjax.control.weight_options`).
+        method: ``"adam"`` (the continuation, :func:`flapjax.control.weight_options`) or ``"nonsmooth"``
+            (:func:`flapjax.control.nonsmooth_options`: ``screen`` screened log weights, BFGS with a weak
+            Wolfe line search from the ``starts`` best for ``max_iter`` iterations, gradient sampling).
 
     Returns:
         dict ``K`` [6, 16] (SI, u = u* - K (y - y*)), ``spectral_radius`` (max |eig(A - B K)|),
         ``spectral_radius_identity``, ``eigenvalues`` (closed loop), ``q``, ``r``, ``status``
         (``"ok"`` or why not), ``stabilizability`` (:func:`stabilizability`).
     """
-    from ..control import design_weights, dlqr, scale_system, unscale_gain, weight_options, weight_problem
+    from ..control import (design_weights, dlqr, nonsmooth_options, scale_system, unscale_gain, weight_options,
+                           weight_problem)
+
+    if method not in ("adam", "nonsmooth"):
+        raise ValueError(f"vehicle_lqr: method {method!r}: expected 'adam' or 'nonsmooth'")
 
     sx, su = np.asarray(sx), np.asarray(su)
     At, Bt = scale_system(A, B, sx, su)
@@ -101,8 +109,10 @@ def vehicle_lqr(A, B, sx, su, *, design: bool = True, starts: int = 4, steps: in
     Kt, q, r, status = np.asarray(r0.K), np.ones(n), np.ones(m), Status(int(r0.status)).name.lower()
     if design:
         problem = weight_problem(At, Bt, bound=bound)
-        wd = design_weights(problem, weight_options(problem, starts=starts, steps=steps, rounds=rounds, lr=lr,
-                                                    seed=seed), sensitivities=False)
+        opts = (nonsmooth_options(problem, screen=screen, starts=starts, max_iter=max_iter, seed=seed)
+                if method == "nonsmooth" else
+                weight_options(problem, starts=starts, steps=steps, rounds=rounds, lr=lr, seed=seed))
+        wd = design_weights(problem, opts, sensitivities=False)
         if wd.status == "ok" and wd.spectral_radius < rho0:
             Kt, q, r, status = np.asarray(wd.K), wd.q, wd.r, "ok"
     K = unscale_gain(Kt, sx, su)

@@ -201,10 +201,22 @@ def test_top_multiplicity_counts_the_tied_moduli():
 def test_nonsmooth_weight_design_beats_nelder_mead_with_its_budget_and_ties_moduli():
     A, B = _system()
     problem = L.weight_problem(A, B, bound=3.0)
-    wd = L.design_weights(problem, L.nonsmooth_options(problem, screen=128, starts=4, max_iter=80))
+    # multimodal: a uniform screen of 1024 and 8 BFGS runs (a small screen around identity weights ends in
+    # a local minimum, 0.111, above Nelder-Mead's 0.106 with the same 1,561 evaluations)
+    wd = L.design_weights(problem, L.nonsmooth_options(problem, screen=1024, starts=8, max_iter=200, init_scale=None))
     assert wd.status == "ok" and wd.method == "nonsmooth"
-    assert np.max(np.abs(np.linalg.eigvals(A - B @ wd.K))) == pytest.approx(wd.spectral_radius, abs=1e-12)
+    # numpy's eig against JAX's: tied (nearly defective) eigenvalues are ill-conditioned, ~sqrt(eps) apart
+    assert np.max(np.abs(np.linalg.eigvals(A - B @ wd.K))) == pytest.approx(wd.spectral_radius, abs=1e-8)
     nm = L.weight_baseline(problem, max_evaluations=wd.result.evaluations)
     assert nm["evaluations"] <= wd.result.evaluations
     assert wd.spectral_radius <= nm["spectral_radius"] + 1e-9
     assert wd.multiplicity["within"]["0.0001"] >= 2  # a non-smooth minimiser: the top moduli tie
+    # the vehicle's LQR takes the same method (same problem, same options: the same design)
+    from flapjax.vehicle import vehicle_lqr
+
+    out = vehicle_lqr(A, B, np.ones(4), np.ones(2), method="nonsmooth", screen=128, starts=4, max_iter=80)
+    same = L.design_weights(problem, L.nonsmooth_options(problem, screen=128, starts=4, max_iter=80))
+    assert out["status"] == "ok" and out["spectral_radius"] == pytest.approx(same.spectral_radius, abs=1e-9)
+    assert out["spectral_radius"] < out["spectral_radius_identity"]
+    with pytest.raises(ValueError, match="method"):
+        vehicle_lqr(A, B, np.ones(4), np.ones(2), method="bfgs")

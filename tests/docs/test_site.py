@@ -20,7 +20,7 @@ PAGES = {
     "actuator": ("sweep", None),
     "linkage": ("linkage", None),
     "hover": ("hover", None),
-    "control": ("control", ("control", "optimiser", "recovery", "basin")),
+    "control": ("control", ("control", "optimiser", "flight", "recovery", "basin")),
     "design": ("design", ("design", "sweep")),
     "vehicle_design": ("vehicle_design", ("design", "sweep")),
 }
