@@ -12,6 +12,14 @@ import termios
 import time
 
 
+def child_env(**extra):
+    """The environment of a child ``flapjax`` process: this one's without flapjax's and pytest's variables, on
+    the CPU, with ``extra`` set."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("FLAPJAX_", "PYTEST_"))}
+    env.update(JAX_PLATFORMS="cpu", **extra)
+    return env
+
+
 def run_on_a_terminal(argv, env, *, press=None, cwd=None, timeout=600.0, columns=250):
     """Run ``argv`` with a new pty as stdin, stdout and stderr (and its controlling terminal).
 

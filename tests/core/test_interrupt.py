@@ -15,7 +15,7 @@ import time
 
 import pytest
 
-from _pty import CRASH_SIGNS, run_on_a_terminal
+from _pty import CRASH_SIGNS, child_env, run_on_a_terminal
 
 pytestmark = pytest.mark.cli  # subprocesses and terminals: the CLI lane
 
@@ -99,8 +99,7 @@ sys.exit(cli.main())
 def stand_in(tmp_path):
     script = tmp_path / "stand_in.py"
     script.write_text(STAND_IN)
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("FLAPJAX_", "PYTEST_"))}
-    env.update(JAX_PLATFORMS="cpu", FLAPJAX_NO_CACHE="1", MARK=str(tmp_path / "traced"))
+    env = child_env(FLAPJAX_NO_CACHE="1", MARK=str(tmp_path / "traced"))
     env.pop("XLA_FLAGS", None)  # (the suite's -O0: the compile below is to take seconds, as a user's does)
 
     def run(mode, *, signal_=None, timeout=120.0, press_after=0.3):

@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from _pty import run_on_a_terminal
+from _pty import child_env, run_on_a_terminal
 
 pytestmark = pytest.mark.cli  # subprocesses and terminals: the CLI lane
 
@@ -54,9 +54,7 @@ def script(tmp_path):
 
 
 def _env(tmp_path):
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("FLAPJAX_", "PYTEST_"))}
-    env.update(JAX_PLATFORMS="cpu", FLAPJAX_CACHE_DIR=str(tmp_path / "cache"))
-    return env
+    return child_env(FLAPJAX_CACHE_DIR=str(tmp_path / "cache"))
 
 
 def test_a_line_per_stage_and_per_compile_when_the_output_is_a_pipe(script, tmp_path):
