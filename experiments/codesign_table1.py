@@ -23,7 +23,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from flapjax.design import build_problem, design_config, vehicle_metrics  # noqa: E402
+from flapjax.design import build_problem, design_config, bench_metrics  # noqa: E402
 from flapjax.optimize import SolverOptions, solve_many  # noqa: E402
 
 
@@ -52,7 +52,7 @@ def main():
     results = {"max_lift": sol[: len(names)], "max_efficiency": sol[len(names):]}
     # the paper's design (K_s = 0.00588, N_g = 10 from zhang2017.toml) at its own f_n
     method = cfg.design["method"]
-    paper = [vehicle_metrics(cfg.vehicle(i), method) for i in range(len(names))]
+    paper = [bench_metrics(cfg.bench(i), method) for i in range(len(names))]
     c = cfg.design["constraints"]
     wall = time.perf_counter() - t0
     rows = []

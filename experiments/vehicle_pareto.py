@@ -48,7 +48,7 @@ def main() -> int:
     if a.codesign:
         cd = json.loads(Path(a.codesign).read_text())
         marks.append(("co-design optimum", cd["optimum"]["spectral_radius"], cd["objective"]["optimum"], "r*"))
-    from flapjax.design._plots import vehicle_pareto
+    from flapjax.design.vehicle._plots import vehicle_pareto
 
     ok = sw["status"] == 0
     rho_max = float(study.summary["problem"]["limits"]["spectral_radius"])

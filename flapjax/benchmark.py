@@ -8,8 +8,13 @@ compiled). The compile and run times of the cold call come from
 
 Cases (in this order; later ones reuse the hover limit cycle of the first):
 
-- ``sweep``: the Table I sweep (``flapjax.actuator.run_benchmark``: 10 wings x 251
-  frequencies, against a scipy ``solve_ivp`` loop, gradient, scaling, memory);
+- ``sweep``: the Table I sweep (10 wings x 251 frequencies, 20-45 Hz at 0.1 Hz, 6 V): cold and
+  warm time of the harmonic-balance sweep, its maximum relative error against a converged
+  long-transient reference, the per-point time of the baseline a user would otherwise write (a
+  Python loop of ``scipy.integrate.solve_ivp``, RK45, rtol 1e-8, integrated cycle by cycle until
+  the amplitude settles to 1e-4), the cost of one gradient of the summed mean lift with respect to
+  every wing's K_s, N_g, R_w and c̄ (:func:`flapjax.design.bench_metrics`) with its central-difference
+  check, the warm-time scaling with the wing batch, and the peak memory;
 - ``hover_limit_cycle``: :func:`flapjax.hover.find_limit_cycle` on the shipped config;
 - ``hover_poincare``: the Poincare map with its Jacobians (:func:`flapjax.hover.poincare_jacobians`);
 - ``linkage_design``: the four-bar link-length design on ``configs/linkage.toml``;
@@ -50,6 +55,152 @@ def _measure(fn, repeat: int) -> dict:
         warm.append(time.perf_counter() - t)
     return {"cold_s": cold, "trace_s": s["trace_s"], "compile_s": round(s["trace_s"] + s["compile_s"], 3),
             "run_s": s["run_s"], "warm_s": float(np.median(warm)), "programs": s["programs"]}
+
+
+def _timeit(fn, repeat=3):
+    """The median time of ``repeat`` calls of ``fn`` (each blocked until its result is ready)."""
+    import jax
+
+    ts = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        jax.block_until_ready(fn())
+        ts.append(time.perf_counter() - t)
+    return float(np.median(ts))
+
+
+def _scipy_baseline_point(s, V, Omega, settle=1e-4, max_cycles=2000):
+    """The user's baseline: solve_ivp (RK45, rtol 1e-8) from rest, one cycle at a time,
+    until the cycle amplitude changes by less than ``settle`` (relative). Returns the amplitude."""
+    from scipy.integrate import solve_ivp
+
+    Js, Bs1, Bs2, Ks, Ku = (float(v) for v in (s.J_s, s.B_s1, s.B_s2, s.K_s, s.K_u))
+
+    def rhs(t, y):
+        return [y[1], (Ku * V * np.cos(Omega * t) - Bs1 * y[1] - Bs2 * abs(y[1]) * y[1] - Ks * y[0]) / Js]
+
+    T = 2 * np.pi / Omega
+    y, prev = [0.0, 0.0], None
+    for n in range(max_cycles):
+        sol = solve_ivp(rhs, (n * T, (n + 1) * T), y, method="RK45", rtol=1e-8, atol=1e-10, dense_output=True)
+        amp = float(np.max(sol.sol(np.linspace(n * T, (n + 1) * T, 200))[0]))
+        y = sol.y[:, -1]
+        if prev is not None and abs(amp - prev) <= settle * abs(amp):
+            return amp
+        prev = amp
+    return amp
+
+
+def _perturbed_wings(wings, n, seed=0):
+    """``n`` wings: the Table I wings, tiled and perturbed by ±10 % (seeded)."""
+    import jax
+    import jax.numpy as jnp
+
+    rng = np.random.default_rng(seed)
+    idx = np.arange(n) % wings.span_m.shape[0]
+    f = lambda x: jnp.asarray(np.asarray(x)[idx] * (1 + 0.1 * (rng.random(n) - 0.5)))
+    return jax.tree.map(f, wings)
+
+
+_GRAD_PATHS = ("actuator.spring.stiffness", "actuator.gear.ratio", "wings.span", "wings.chord")
+"""The sweep case's gradient variables: every wing's K_s, N_g, R_w and c̄."""
+
+
+def _sweep(*, scipy_points: int, scaling) -> dict:
+    """The ``sweep`` case (module docstring): its entry of the ``--json`` document (``scipy_max_rel_diff``:
+    the largest relative difference of the scipy baseline's amplitude from the sweep's; ``non_ok``: the
+    sweep and reference elements whose status is not ok)."""
+    import jax
+    import jax.numpy as jnp
+
+    from .actuator import SimOptions, load_problem, lump, sweep
+    from .design import ActuatorBench, bench_metrics, get_values, set_values
+
+    p = load_problem()
+    s = p.systems()
+    f = jnp.asarray(p.frequency_hz)
+    V = p.amplitude
+    W, F = s.J_s.shape[0], f.shape[0]
+    points = int(W * F)
+    opts = SimOptions()
+
+    t = time.perf_counter()
+    res = jax.block_until_ready(sweep(s, V, f, opts))
+    cold = time.perf_counter() - t
+    warm = _timeit(lambda: sweep(s, V, f, opts).sim, repeat=5)
+
+    ref = jax.block_until_ready(sweep(s, V, f, SimOptions(method="transient", cycles=24, steps_per_cycle=512)))
+    errs = [np.max(np.abs(np.asarray(getattr(res.sim, m)) / np.asarray(getattr(ref.sim, m)) - 1)) for m in ("amplitude_rad", "velocity_amplitude_rad_s", "lift_mean_N")]
+    max_rel_err = float(max(errs))
+    n_bad = int((np.asarray(res.sim.status) != 0).sum() + (np.asarray(ref.sim.status) != 0).sum())
+
+    scipy_pp = speedup = sp_diff = None
+    if scipy_points > 0:
+        rng = np.random.default_rng(1)
+        pick = rng.choice(points, size=scipy_points, replace=False)
+        t = time.perf_counter()
+        sp_err = []
+        for k in pick:
+            i, j = divmod(int(k), F)
+            amp = _scipy_baseline_point(jax.tree.map(lambda x: x[i], s), V, 2 * np.pi * float(f[j]))
+            sp_err.append(abs(amp / float(res.sim.amplitude_rad[i, j]) - 1))
+        scipy_pp = (time.perf_counter() - t) / scipy_points
+        speedup = scipy_pp / (warm / points)
+        sp_diff = float(max(sp_err))
+
+    # gradient of the summed mean lift w.r.t. every wing's K_s, N_g, R_w, c̄ (the bench's harmonic balance)
+    wings = p.wings
+    bench = lambda w: ActuatorBench(w, p.actuator, p.aero, V, lock_frequency=False)  # noqa: E731
+    x0 = jax.vmap(lambda w: get_values(bench(w), _GRAD_PATHS))(wings)  # (wings, 4)
+    paths = _GRAD_PATHS + ("drive.frequency",)
+
+    def total_lift(x):
+        one = lambda x_, w_: jax.vmap(lambda f_: bench_metrics(set_values(bench(w_), paths, jnp.append(x_, f_))).lift_mean_N)(f)  # noqa: E731
+        return jnp.sum(jax.vmap(one)(x, wings))
+
+    fwd = jax.jit(total_lift)
+    grad = jax.jit(jax.grad(total_lift))
+    jax.block_until_ready(fwd(x0))
+    jax.block_until_ready(grad(x0))
+    t_f = _timeit(lambda: fwd(x0))
+    t_g = _timeit(lambda: grad(x0))
+    g = grad(x0)
+    # central differences on two components
+    fd_err = 0.0
+    for j, i in ((0, 0), (3, 7)):  # K_s of wing 0, c̄ of wing 7
+        h = 1e-5 * float(x0[i, j])
+        fd = (float(fwd(x0.at[i, j].add(h))) - float(fwd(x0.at[i, j].add(-h)))) / (2 * h)
+        fd_err = max(fd_err, abs(float(g[i, j]) - fd) / abs(fd))
+
+    scaling_rows = []
+    for n in scaling:
+        wn = _perturbed_wings(wings, n)
+        sn = jax.vmap(lambda w: lump(w, p.actuator, p.aero))(wn)
+        if n * F > 8192:  # compile the full-size chunk on a small batch first
+            warm_w = _perturbed_wings(wings, -(-8192 // F) + 1)
+            jax.block_until_ready(sweep(jax.vmap(lambda w: lump(w, p.actuator, p.aero))(warm_w), V, f, opts).sim)
+        else:
+            jax.block_until_ready(sweep(sn, V, f, opts).sim)
+        tn = _timeit(lambda: sweep(sn, V, f, opts).sim, repeat=1 if n >= 1000 else 3)
+        scaling_rows.append({"wings": int(n), "warm_s": tn})
+
+    return {
+        "points": points,
+        "cold_s": cold,
+        "warm_s": warm,
+        "max_rel_err": max_rel_err,
+        "scipy_per_point_s": scipy_pp,
+        "speedup_per_point": speedup,
+        "scipy_max_rel_diff": sp_diff,
+        "non_ok": n_bad,
+        "grad_over_forward": t_g / t_f,
+        "scaling": scaling_rows,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "devices": [str(d) for d in jax.devices()],
+        "grad_fd_rel_err": fd_err,
+        "forward_s": t_f,
+        "grad_s": t_g,
+    }
 
 
 def _hover():
@@ -97,10 +248,7 @@ def run_benchmarks(cases=CASES, *, quick: bool = False, repeat: int = 3, scipy_p
     try:
         for name in progress(list(cases), desc="bench", unit="case"):
             if name == "sweep":
-                from .actuator import run_benchmark
-
-                r = run_benchmark(scipy_points=0 if quick else scipy_points, scaling=() if quick else tuple(scaling),
-                                  log=lambda *a: None)
+                r = _sweep(scipy_points=0 if quick else scipy_points, scaling=() if quick else tuple(scaling))
                 r.update(compile_s=max(r["cold_s"] - r["warm_s"], 0.0), run_s=r["warm_s"])
                 out[name] = r
             elif name in ("hover_limit_cycle", "hover_poincare", "lqr_weights"):

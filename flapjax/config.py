@@ -390,7 +390,7 @@ _REGISTRY = {
     "control": "flapjax.control._config:KIND",
     "design": "flapjax.design._config:KIND",
     "vehicle": "flapjax.vehicle._config:KIND",
-    "vehicle_design": "flapjax.design._vehicle_config:KIND",
+    "vehicle_design": "flapjax.design.vehicle._config:KIND",
 }
 
 

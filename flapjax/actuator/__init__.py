@@ -108,14 +108,4 @@ from ._plots import (
     save_all,
 )
 
-_LAZY = {"run_benchmark": "._benchmark", "scipy_baseline_point": "._benchmark"}  # the benchmark imports flapjax.design
-
-__all__ = sorted([n for n in dir() if not n.startswith("_")] + list(_LAZY))
-
-
-def __getattr__(name):
-    if name in _LAZY:
-        import importlib
-
-        return getattr(importlib.import_module(_LAZY[name], __name__), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__all__ = sorted(n for n in dir() if not n.startswith("_"))

@@ -25,7 +25,7 @@ from .. import actuator as act
 from .. import config as C
 from ..config import ConfigError, Field, to_si
 from ._problem import OBJECTIVES, DesignProblem
-from ._vehicle import PARAMETERS, Vehicle, parameter_names
+from ._bench import PARAMETERS, ActuatorBench, parameter_names
 
 __all__ = ["DESIGN_SCHEMA", "SWEEP_SCHEMA", "KIND", "DesignConfig", "design_config", "load_design_config",
            "design_config_from_dict", "build_problem", "parameter_value"]
@@ -258,8 +258,8 @@ class DesignConfig:
         c = self.design["constraints"]
         return c["current_max"] if c["current_max"] is not None else c["voltage_max"] / float(self.problem.actuator.motor.resistance_ohm)
 
-    def vehicle(self, i: int | None = None, *, lock_frequency=True, frequency_hz=30.0) -> Vehicle:
-        """The base :class:`Vehicle` of wing ``i`` (default: ``design.wing``)."""
+    def bench(self, i: int | None = None, *, lock_frequency=True, frequency_hz=30.0) -> ActuatorBench:
+        """The base :class:`ActuatorBench` of wing ``i`` (default: ``design.wing``)."""
         i = self.wing_index() if i is None else i
         p = self.problem
         wc = self.config.values["wings"][i]
@@ -267,7 +267,7 @@ class DesignConfig:
             w = act.PlanformWing(wc["span"], wc["chord"], wc["shape_p"], wc["shape_q"], wc["areal_density"], wc["offset"] or 0.0)
         else:
             w = jax.tree.map(lambda x: x[i], p.wings)
-        return Vehicle(w, p.actuator, p.aero, p.amplitude, frequency_hz, lock_frequency)
+        return ActuatorBench(w, p.actuator, p.aero, p.amplitude, frequency_hz, lock_frequency)
 
 
 def design_config(config=None) -> DesignConfig:
@@ -301,7 +301,7 @@ def build_problem(cfg: DesignConfig, *, wing: str | None = None) -> DesignProble
     free = d["frequency"] == "free"
     f0 = float(np.sqrt(np.prod(bounds["drive.frequency"]))) if free else 30.0
     i = cfg.wing_index() if wing is None else _wing_index(wing, cfg.problem.names, cfg.source)
-    base = cfg.vehicle(i, lock_frequency=not free, frequency_hz=f0)
+    base = cfg.bench(i, lock_frequency=not free, frequency_hz=f0)
     names = tuple(bounds)
     have = parameter_names(base)
     for n in names:

@@ -4,7 +4,7 @@ A :class:`DesignProblem` is an instance of the one optimisation core
 (:class:`flapjax.optimize.AbstractProblem`): it names the design variables (dotted
 paths of :data:`~flapjax.design.PARAMETERS`) with their SI bounds, one objective and
 the enabled constraints with their limits, and evaluates them from the steady-state
-:func:`~flapjax.design.vehicle_metrics`. The solver works in box coordinates
+:func:`~flapjax.design.bench_metrics`. The solver works in box coordinates
 u ∈ [0, 1]ⁿ (log-spaced between the bounds for positive variables) on the
 constraints g̃ ≤ 0 normalised by their limits.
 
@@ -27,7 +27,7 @@ from .._choices import check_choice
 from ..compilation import program
 from ..actuator import HarmonicOptions
 from ..optimize import AbstractProblem, Evaluation
-from ._vehicle import Vehicle, VehicleMetrics, get_values, set_values, vehicle_metrics
+from ._bench import ActuatorBench, BenchMetrics, get_values, set_values, bench_metrics
 
 __all__ = ["OBJECTIVES", "CONSTRAINTS", "DesignProblem"]
 
@@ -59,10 +59,10 @@ def _arrays(tree):
 
 
 class DesignProblem(AbstractProblem):
-    """A bounded, constrained design problem over a :class:`~flapjax.design.Vehicle`.
+    """A bounded, constrained design problem over a :class:`~flapjax.design.ActuatorBench`.
 
     Fields:
-        base: the vehicle whose other parameters stay fixed (start 0 of the solver).
+        base: the bench whose other parameters stay fixed (start 0 of the solver).
         lower, upper: SI bounds of the variables, shape (n,).
         limits: SI limits of the enabled constraints, shape (m,).
         variables: dotted paths of the design variables (static).
@@ -75,7 +75,7 @@ class DesignProblem(AbstractProblem):
         weights: for ``objective = "weighted"``: w in w·(lift, efficiency, −power).
     """
 
-    base: Vehicle = eqx.field(converter=_arrays)
+    base: ActuatorBench = eqx.field(converter=_arrays)
     lower: Float[Array, " n"]
     upper: Float[Array, " n"]
     limits: Float[Array, " m"]
@@ -108,12 +108,12 @@ class DesignProblem(AbstractProblem):
     equality_names = ()
 
     def initial(self):
-        """The base vehicle's values of the variables (start 0)."""
+        """The base bench's values of the variables (start 0)."""
         return get_values(self.base, self.variables)
 
     def evaluate(self, x) -> Evaluation:
         """Objective, normalised constraints and status of the design ``x`` (SI)."""
-        m = vehicle_metrics(set_values(self.base, self.variables, x), self.method, self.harmonics)
+        m = bench_metrics(set_values(self.base, self.variables, x), self.method, self.harmonics)
         f = self.objective_value(m)
         return Evaluation(f, self.normalised_constraints(m), jnp.zeros((0,)), m.status, f)
 
@@ -128,25 +128,25 @@ class DesignProblem(AbstractProblem):
 
     # ------------------------------------------------------------ physical quantities
 
-    def vehicle(self, u) -> Vehicle:
-        """The base vehicle with the design variables at box coordinates u."""
+    def bench(self, u) -> ActuatorBench:
+        """The base bench with the design variables at box coordinates u."""
         return set_values(self.base, self.variables, self.to_x(u))
 
-    def metrics(self, u) -> VehicleMetrics:
+    def metrics(self, u) -> BenchMetrics:
         """Steady-state metrics of the design at box coordinates u."""
-        return vehicle_metrics(self.vehicle(u), self.method, self.harmonics)
+        return bench_metrics(self.bench(u), self.method, self.harmonics)
 
-    def objective_value(self, m: VehicleMetrics):
+    def objective_value(self, m: BenchMetrics):
         """The physical objective (N, -, W, or the weighted sum)."""
         if self.objective == "weighted":
             return jnp.dot(self.weights, jnp.stack([m.lift_mean_N, m.efficiency, -m.power_electrical_W]))
         return getattr(m, OBJECTIVES[self.objective][0])
 
-    def constraint_values(self, m: VehicleMetrics):
+    def constraint_values(self, m: BenchMetrics):
         """The physical constrained quantities, shape (m,)."""
         return jnp.stack([getattr(m, CONSTRAINTS[c][0]) for c in self.constraint_names]) if self.m else jnp.zeros((0,))
 
-    def normalised_constraints(self, m: VehicleMetrics):
+    def normalised_constraints(self, m: BenchMetrics):
         """g̃ ≤ 0: value/limit − 1 for upper limits, 1 − value/limit for lower limits."""
         if not self.m:
             return jnp.zeros((0,))
@@ -157,4 +157,4 @@ class DesignProblem(AbstractProblem):
 
 @program
 def _metrics_at(problem: DesignProblem, x):
-    return vehicle_metrics(set_values(problem.base, problem.variables, x), problem.method, problem.harmonics)
+    return bench_metrics(set_values(problem.base, problem.variables, x), problem.method, problem.harmonics)

@@ -16,7 +16,7 @@ import numpy as np
 from ..compilation import program
 from ..optimize import check_sensitivities as _core_check
 from ._problem import CONSTRAINTS, DesignProblem
-from ._vehicle import PARAMETERS, parameter_names
+from ._bench import PARAMETERS, parameter_names
 
 __all__ = ["sensitivity_keys", "named_sensitivities", "check_named_sensitivities", "physical_constraints"]
 

@@ -22,7 +22,7 @@ from ._config import DesignConfig, build_problem, design_config
 from ._problem import OBJECTIVES
 from ._results import check_named_sensitivities, named_sensitivities, physical_constraints, starts_table
 from ._sweep import evaluate_designs, expand, feasible_mask, pareto_mask
-from ._vehicle import get_values
+from ._bench import get_values
 
 __all__ = ["run", "design_kind", "STUDIES", "DESIGN_HINT"]
 
@@ -103,21 +103,21 @@ def _sweep(cfg: DesignConfig, study: Study, out) -> tuple[list[str], int]:
     from ..actuator import stack
     from ..chunks import run_chunked
     from ..config import config_hash
-    from ..status import Status, status_names
+    from ..status import Status, count_status, status_names
 
     sw = cfg.sweep
     free = "drive.frequency" in (set(sw["grid"]) | set(sw["zip"]) | set(sw["random"]))
     wings = [cfg.wing_index()] if cfg.design["wing"] is not None else list(range(len(cfg.problem.names)))
-    base = [cfg.vehicle(i, lock_frequency=not free) for i in wings]
+    base = [cfg.bench(i, lock_frequency=not free) for i in wings]
     paths0 = tuple(sw["grid"]) + tuple(sw["zip"]) + tuple(sw["random"])
     paths, X = expand(sw, {p: float(get_values(base[0], (p,))[0]) for p in paths0})
     W, D = len(wings), X.shape[0]
     wing_idx, XX = np.repeat(np.arange(W), D), np.tile(X, (W, 1))
     info(f"flapjax design sweep: {D} designs x {W} wing(s) = {W * D} evaluations over {', '.join(paths)}")
-    vehicles = stack(base)
+    benches = stack(base)
     method = cfg.design["method"]
     ch = run_chunked(None if out is None else Path(out) / "chunks", W * D, sw["chunk_size"],
-                     lambda a, b: evaluate_designs(vehicles, paths, XX[a:b], wing_idx[a:b], method=method),
+                     lambda a, b: evaluate_designs(benches, paths, XX[a:b], wing_idx[a:b], method=method),
                      key=config_hash(cfg.config.values), desc="designs")
     r = ch.arrays
     cons = dict(cfg.design["constraints"], current_max=cfg.current_max())
@@ -144,7 +144,7 @@ def _sweep(cfg: DesignConfig, study: Study, out) -> tuple[list[str], int]:
     best = int(np.argmax(np.where(feas, r["lift_mean_N"], -np.inf))) if feas.any() else None
     study.summary["sweep"] = {
         "paths": list(paths), "designs": D, "wings": [cfg.problem.names[i] for i in wings], "evaluations": W * D,
-        "status_counts": {s: int(n) for s, n in zip(*np.unique(status_names(r["status"]), return_counts=True))},
+        "status_counts": count_status(r["status"]),
         "feasible": int(feas.sum()), "pareto": int(front.sum()),
         "best_feasible_lift": None if best is None else {
             "lift_mean_N": float(r["lift_mean_N"][best]), "power_electrical_W": float(r["power_electrical_W"][best]),

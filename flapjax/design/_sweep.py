@@ -19,7 +19,7 @@ import numpy as np
 
 from ..sharding import batched_map
 from ..status import Status
-from ._vehicle import METRIC_NAMES, Vehicle, set_values, vehicle_metrics
+from ._bench import METRIC_NAMES, ActuatorBench, set_values, bench_metrics
 
 __all__ = ["expand", "evaluate_designs", "pareto_mask", "feasible_mask"]
 
@@ -63,13 +63,12 @@ def expand(sweep: dict, base_values: dict[str, float]) -> tuple[tuple[str, ...],
     return paths, X
 
 
-def _point(shared, element, *, paths, method):
-    vehicles = shared
+def _point(benches, element, *, paths, method):
     i, x = element
-    v = jax.tree.map(lambda a: a[i], vehicles)
+    v = jax.tree.map(lambda a: a[i], benches)
 
     def metrics(x_):
-        return vehicle_metrics(set_values(v, paths, x_), method)
+        return bench_metrics(set_values(v, paths, x_), method)
 
     m = metrics(x)
     jac = jax.jacfwd(lambda x_: (lambda mm: jnp.stack([mm.lift_mean_N, mm.power_electrical_W]))(metrics(x_)))(x)
@@ -77,13 +76,13 @@ def _point(shared, element, *, paths, method):
     return m, el
 
 
-def evaluate_designs(vehicles: Vehicle, paths: tuple[str, ...], X: np.ndarray, wing_index: np.ndarray, *, method: str = "harmonic", chunk: int = 4096, progress=None) -> dict:
+def evaluate_designs(benches: ActuatorBench, paths: tuple[str, ...], X: np.ndarray, wing_index: np.ndarray, *, method: str = "harmonic", chunk: int = 4096, progress=None) -> dict:
     """Metrics and elasticities of designs ``X`` on wings ``wing_index`` (one row each).
 
     Arguments:
-        vehicles: base vehicles stacked along a leading wing axis.
+        benches: base benches stacked along a leading wing axis.
         paths: the swept parameter paths (columns of X). X: (n, k) SI values.
-        wing_index: (n,) which base vehicle each row modifies.
+        wing_index: (n,) which base bench each row modifies.
         method: ``"harmonic"`` or ``"analytic"``. chunk: elements per compiled call.
 
     Returns:
@@ -91,7 +90,7 @@ def evaluate_designs(vehicles: Vehicle, paths: tuple[str, ...], X: np.ndarray, w
         as numpy arrays.
     """
     fn = functools.partial(_point, paths=tuple(paths), method=method)
-    m, el = batched_map(fn, vehicles, (np.asarray(wing_index, dtype=np.int32), np.asarray(X, dtype=np.float64)), chunk=chunk, progress=progress)
+    m, el = batched_map(fn, benches, (np.asarray(wing_index, dtype=np.int32), np.asarray(X, dtype=np.float64)), chunk=chunk, progress=progress)
     out = {k: np.asarray(getattr(m, k)) for k in METRIC_NAMES}
     out["status"] = np.asarray(m.status)
     out["elasticity_lift"] = np.asarray(el[:, 0, :])

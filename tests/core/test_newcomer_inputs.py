@@ -71,6 +71,7 @@ def test_stop_angles_inside_the_open_interval_load(tmp_path, angle):
     assert got == pytest.approx(want, rel=1e-12)
 
 
+@pytest.mark.cli
 @pytest.mark.parametrize("command, text", [
     ("vehicle", "[waveform]\nsteps = 100000000\n"),
     ("design", VEHICLE_TABLE + "[waveform]\nsteps = 100000000\n"),
@@ -167,7 +168,7 @@ def test_recoveries_in_words():
 
 
 def test_co_design_headline_sign_and_infeasible():
-    from flapjax.design._vehicle_study import headline
+    from flapjax.design.vehicle._study import headline
 
     # the README's row: sequential 2.848 W, co-design 1.819 W -> (1.819 - 2.848) / 2.848 = -36.13 %
     ok = headline("ok", None, 1.819, {"objective": 2.848, "feasible": True}, 2.2, ["stroke"])
@@ -200,7 +201,7 @@ def _cli_vehicle(tmp_path, capsys, text):
     return code, printed.out.strip().splitlines()[-1], json.loads((out / "summary.json").read_text()), out
 
 
-@pytest.mark.slow
+@pytest.mark.cli
 def test_five_degree_stops_fail_with_their_cause_and_no_figures(tmp_path, capsys):
     code, line, s, out = _cli_vehicle(tmp_path, capsys, "[stops]\nangle = 5\n")
     assert code == 1 and s["status"] in ("max_steps", "not_converged") and s["cause"].startswith("no limit cycle")
@@ -209,7 +210,7 @@ def test_five_degree_stops_fail_with_their_cause_and_no_figures(tmp_path, capsys
     assert "frequency_hz" not in s and "last_iterate" in s  # nothing read as a result
 
 
-@pytest.mark.slow
+@pytest.mark.cli
 def test_two_volt_limit_cannot_hover_and_says_why(tmp_path, capsys):
     code, line, s, out = _cli_vehicle(tmp_path, capsys, "[motor]\nvoltage_max = 2\n")
     need = s["voltage_needed_V"]

@@ -44,13 +44,13 @@ def test_solver_and_design_options_are_checked():
     _one_line_error(lambda v: SolverOptions(inner_solver=v), "SolverOptions", "inner_solver", ("adam", "lbfgs"), "bfgs")
     _one_line_error(lambda v: SolverOptions(polish_hessian=v), "SolverOptions", "polish_hessian",
                     ("autodiff", "central"), "centre")
-    from flapjax.design import DesignProblem, Vehicle
+    from flapjax.design import DesignProblem, ActuatorBench
     from zd_fixtures import table1, wing
 
     p = table1()
 
     def problem(method):
-        return DesignProblem(base=Vehicle(wing(2), p.actuator, p.aero, 6.0), lower=jnp.array([0.001, 4.0]),
+        return DesignProblem(base=ActuatorBench(wing(2), p.actuator, p.aero, 6.0), lower=jnp.array([0.001, 4.0]),
                              upper=jnp.array([0.05, 30.0]), limits=jnp.array([0.3, 0.9]),
                              variables=("actuator.spring.stiffness", "actuator.gear.ratio"), log_scale=(True, True),
                              objective="max_lift", constraint_names=("amplitude_min", "amplitude_max"), method=method)

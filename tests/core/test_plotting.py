@@ -158,6 +158,7 @@ def test_control_figures(tmp_path, drawn):
 
 def test_design_figures(tmp_path, drawn):
     from flapjax.design import _plots as D
+    from flapjax.design.vehicle import _plots as V
 
     g = np.meshgrid(np.geomspace(1e-3, 5e-2, 12), np.geomspace(4, 30, 10), indexing="ij")
     X = np.stack(g, -1)
@@ -176,7 +177,7 @@ def test_design_figures(tmp_path, drawn):
     D.sweep_sensitivity(["wings.span", "actuator.gear.ratio"], rng.normal(size=(50, 2)), rng.normal(size=(50, 2)),
                         feas, tmp_path / "sweep_sensitivity.png")
     rho = rng.uniform(0.6, 0.9, 50)
-    D.vehicle_pareto(power, rho, np.ones(50, bool), feas, feas & (rho < 0.7), 0.8, tmp_path / "vehicle_pareto.png",
+    V.vehicle_pareto(power, rho, np.ones(50, bool), feas, feas & (rho < 0.7), 0.8, tmp_path / "vehicle_pareto.png",
                      marks=[("co-design optimum", 0.79, 0.6, "r*")])
     _assert_clean(drawn, ["landscape.png", "sensitivity.png", "pareto.png", "sweep_sensitivity.png", "vehicle_pareto.png"])
     land = drawn[0][1].axes[0]

@@ -1,4 +1,4 @@
-"""Co-design: vehicle metrics, the design problem on the optimisation core, sensitivities, design sweeps, CLI."""
+"""Co-design: the actuator bench's metrics, the design problem on the optimisation core, sensitivities, design sweeps, CLI."""
 
 import json
 
@@ -13,27 +13,27 @@ from flapjax.config import ConfigError, default_config_path
 from flapjax.design import (
     PARAMETERS,
     DesignProblem,
-    Vehicle,
+    ActuatorBench,
     design_config_from_dict,
     expand,
     get_values,
     load_design_config,
     pareto_mask,
     set_values,
-    vehicle_metrics,
+    bench_metrics,
 )
 from flapjax.optimize import SolverOptions, solve
 
 from zd_fixtures import system, table1, wing
 
 
-def _vehicle(i=5, **kw):
+def _bench(i=5, **kw):
     p = table1()
-    return Vehicle(wing(i), p.actuator, p.aero, 6.0, **kw)
+    return ActuatorBench(wing(i), p.actuator, p.aero, 6.0, **kw)
 
 
 def test_parameter_paths_round_trip():
-    v = _vehicle()
+    v = _bench()
     names = tuple(n for n in PARAMETERS if PARAMETERS[n].applies(v))
     x = get_values(v, names)
     v2 = set_values(v, names, 1.5 * x)
@@ -42,8 +42,8 @@ def test_parameter_paths_round_trip():
 
 def test_peak_current_and_metrics_match_solve_ivp():
     """Harmonic-balance metrics (incl. the peak motor current) vs an independent scipy integration."""
-    v = _vehicle(5, lock_frequency=False, frequency_hz=29.0)
-    m = jax.jit(vehicle_metrics)(v)
+    v = _bench(5, lock_frequency=False, frequency_hz=29.0)
+    m = jax.jit(bench_metrics)(v)
     s = system(5)
     Js, Bs1, Bs2, Ks, Ku = (float(a) for a in (s.J_s, s.B_s1, s.B_s2, s.K_s, s.K_u))
     Ra, Ka, N, V, W = float(s.R_a), float(s.K_a), float(s.N_g), 6.0, 2 * np.pi * 29.0
@@ -61,7 +61,7 @@ def test_peak_current_and_metrics_match_solve_ivp():
     np.testing.assert_allclose(float(m.amplitude_rad), np.abs(y[0]).max(), rtol=1e-6)
     np.testing.assert_allclose(float(m.lift_mean_N), float(s.lift_gain) * np.mean(y[1][:-1] ** 2), rtol=1e-6)
     # the analytic path (eq. (31) + the phase-aware current) agrees to the harmonic-balance accuracy
-    ma = vehicle_metrics(v, "analytic")
+    ma = bench_metrics(v, "analytic")
     np.testing.assert_allclose(float(ma.current_peak_A), float(m.current_peak_A), rtol=0.03)
 
 
@@ -79,7 +79,7 @@ def shipped(tmp_path_factory):
     return json.loads((out / "run" / "summary.json").read_text()), out / "run"
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_summary_has_the_issue_keys(shipped):
     s, out = shipped
     for k in ("problem", "objective", "design", "constraints", "sensitivities", "grid_check", "evaluations", "wall_s", "status"):
@@ -91,7 +91,7 @@ def test_summary_has_the_issue_keys(shipped):
     assert (out / "README.txt").exists() and "provenance" in s
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_shipped_optimum_beats_the_grid_and_holds_constraints(shipped):
     s, _ = shipped
     assert s["status"] == "ok"
@@ -112,7 +112,7 @@ def test_shipped_optimum_beats_the_grid_and_holds_constraints(shipped):
     assert s["objective"]["optimum"] > s["objective"]["initial"]
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_sensitivities_match_central_differences(shipped):
     s, _ = shipped
     chk = s["sensitivity_check"]
@@ -127,7 +127,7 @@ def test_sensitivities_match_central_differences(shipped):
 def test_optimum_agrees_with_scipy_slsqp():
     """An independent optimiser (scipy SLSQP) on the same model finds the same optimum (analytic path)."""
     p = table1()
-    base = Vehicle(wing(2), p.actuator, p.aero, 6.0)
+    base = ActuatorBench(wing(2), p.actuator, p.aero, 6.0)
     prob = DesignProblem(
         base=base, lower=jnp.array([0.001, 4.0]), upper=jnp.array([0.05, 30.0]), limits=jnp.array([np.radians(15), np.radians(55)]),
         variables=("actuator.spring.stiffness", "actuator.gear.ratio"), log_scale=(True, True),
@@ -191,7 +191,7 @@ def test_pareto_front_is_non_dominated():
         assert np.any((L >= L[k]) & (P <= P[k]) & ((L > L[k]) | (P < P[k])))
 
 
-@pytest.mark.slow
+@pytest.mark.cli
 def test_design_sweep_cli_writes_csv_and_plots(tmp_path):
     cfg = tmp_path / "sweep.toml"
     cfg.write_text('[design]\nwing = "6"\n[sweep]\nchunk_size = 64\nrandom_samples = 150\n'
@@ -208,8 +208,8 @@ def test_design_sweep_cli_writes_csv_and_plots(tmp_path):
     # the grid rows at the base span reproduce the single-design metrics
     header = lines[0].split(",")
     row = dict(zip(header, lines[1].split(",")))
-    v = set_values(_vehicle(5), ("actuator.gear.ratio", "actuator.spring.stiffness"), [8.0, 0.004])
-    np.testing.assert_allclose(float(row["lift_mean_N"]), float(vehicle_metrics(v).lift_mean_N), rtol=1e-12)
+    v = set_values(_bench(5), ("actuator.gear.ratio", "actuator.spring.stiffness"), [8.0, 0.004])
+    np.testing.assert_allclose(float(row["lift_mean_N"]), float(bench_metrics(v).lift_mean_N), rtol=1e-12)
     # finished --out is refused
     assert main(["design", str(cfg), "--out", str(out), "-q"]) == 2
 
@@ -237,7 +237,7 @@ from flapjax.design import evaluate_designs, load_design_config
 from flapjax.actuator import stack
 assert jax.device_count() == 2, jax.devices()
 cfg = load_design_config()
-v = stack([cfg.vehicle()])
+v = stack([cfg.bench()])
 rng = np.random.default_rng(1)
 X = np.stack([rng.uniform(0.003, 0.02, 300), rng.uniform(6, 20, 300)], axis=1)
 r = evaluate_designs(v, ("actuator.spring.stiffness", "actuator.gear.ratio"), X, np.zeros(300, np.int32))
@@ -245,7 +245,7 @@ np.save(r"{out}", np.stack([r["lift_mean_N"], r["current_peak_A"], r["elasticity
 """
 
 
-@pytest.mark.slow
+@pytest.mark.cli
 def test_sharded_design_sweep_matches_single_device(tmp_path):
     """The design sweep's batched_map over 2 forced CPU devices (shard_map) equals the 1-device result."""
     import os
@@ -261,5 +261,5 @@ def test_sharded_design_sweep_matches_single_device(tmp_path):
     cfg = load_design_config()
     rng = np.random.default_rng(1)
     X = np.stack([rng.uniform(0.003, 0.02, 300), rng.uniform(6, 20, 300)], axis=1)
-    r = evaluate_designs(stack([cfg.vehicle()]), ("actuator.spring.stiffness", "actuator.gear.ratio"), X, np.zeros(300, np.int32))
+    r = evaluate_designs(stack([cfg.bench()]), ("actuator.spring.stiffness", "actuator.gear.ratio"), X, np.zeros(300, np.int32))
     np.testing.assert_allclose(sharded, np.stack([r["lift_mean_N"], r["current_peak_A"], r["elasticity_lift"][:, 1]]), rtol=1e-12)

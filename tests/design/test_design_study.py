@@ -12,7 +12,7 @@ import tomli_w
 from flapjax import config as C
 from flapjax.cli import main
 from flapjax.config import ConfigError
-from flapjax.design import DESIGN_SCHEMA, DesignProblem, Vehicle, design_config_from_dict, run
+from flapjax.design import DESIGN_SCHEMA, DesignProblem, ActuatorBench, design_config_from_dict, run
 from flapjax.optimize import SolverOptions, solve
 from flapjax.compilation import timings
 
@@ -33,7 +33,7 @@ grid_points = 12
 """
 
 
-@pytest.mark.slow
+@pytest.mark.cli
 def test_design_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path):
     cfg = tmp_path / "small.toml"
     cfg.write_text(SMALL)
@@ -141,7 +141,7 @@ def test_nothing_to_optimise_or_sweep_is_a_config_error():
 def test_infeasible_design_problem_reports_infeasible():
     """No spring and gear in the box lift 1 N at 6 V: the status says so, the least violating start is kept."""
     p = table1()
-    base = Vehicle(wing(5), p.actuator, p.aero, 6.0)
+    base = ActuatorBench(wing(5), p.actuator, p.aero, 6.0)
     prob = DesignProblem(
         base=base, lower=jnp.array([0.001, 4.0]), upper=jnp.array([0.05, 30.0]), limits=jnp.array([np.radians(60), 1.0]),
         variables=("actuator.spring.stiffness", "actuator.gear.ratio"), log_scale=(True, True),

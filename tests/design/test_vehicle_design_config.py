@@ -86,6 +86,7 @@ def test_continuation_order_warm_starts_from_earlier_chunks():
             assert np.linalg.norm(U[j] - U[i]) == pytest.approx(best) and best < d_base[i]  # nearest solved one
 
 
+@pytest.mark.slow
 def test_newton_chord_steps_follow_the_last_newton_jacobian():
     """The sweep's hover iteration on a small nonlinear system: its iterates against a NumPy Newton/chord
     iteration written out by hand (the chord steps keep the last Newton step's Jacobian), its root against
@@ -121,7 +122,7 @@ def test_fourbar_design_vehicle_has_the_link_ratios():
     import jax.numpy as jnp
 
     from flapjax import linkage, vehicle
-    from flapjax.design._vehicle_design import _Frozen, _Setup
+    from flapjax.design.vehicle._problem import _Frozen, _Setup
 
     p = vehicle.vehicle_params_from_config(vehicle.load_config("configs/vehicle_fourbar.toml"))
     names = ("gear.ratio", "fourbar.L2_L1", "fourbar.L3_L1", "fourbar.L4_L1")
@@ -141,7 +142,7 @@ def test_fourbar_design_vehicle_has_the_link_ratios():
 
 
 def test_sweep_chunk_key_ignores_only_the_solver_keys():
-    from flapjax.design._vehicle_study import sweep_key
+    from flapjax.design.vehicle._study import sweep_key
 
     base = design.load_vehicle_design_config("configs/vehicle_sweep.toml").values
     k0 = sweep_key(base)

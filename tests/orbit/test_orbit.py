@@ -165,7 +165,7 @@ def test_one_four_bar_predicate_for_the_crank_shift_and_the_co_design():
     shift of the shooting and the co-design's link-ratio variables both follow VehicleParams.fourbar."""
     from flapjax import linkage
     from flapjax import vehicle as vh
-    from flapjax.design._vehicle_chain import _base_values
+    from flapjax.design.vehicle._chain import _base_values
 
     LINKAGE = linkage.make_linkage(5e-3, 20e-3, 6.91e-3, 21e-3, 1.5)  # configs/linkage.toml's initial design
     for waveform in ("cosine", "levels"):

@@ -2,7 +2,7 @@
 :class:`~flapjax.design.VehicleDesignProblem` -> the optimisation core -> baselines and checks -> summary.json.
 
 * **co-design**: :func:`flapjax.optimize.solve` (multi-start augmented Lagrangian with L-BFGS inner
-  steps, no KKT polish: the problem gives no curvature, see :mod:`._vehicle_design`), envelope
+  steps, no KKT polish: the problem gives no curvature, see :mod:`._problem`), envelope
   sensitivities for every array field (body mass, air density, R_a, K_a, limits, bounds).
 * **baseline_sequential**: what a practitioner does today: Zhang & Deng's gear (N_g = 10) and the Table 1
   wing as given in the vehicle config, the spring by Zhang & Deng's rule (omega_n at the wingbeat
@@ -25,11 +25,11 @@ from pathlib import Path
 import jax.numpy as jnp
 import numpy as np
 
-from .. import optimize as opt
-from ..progress import info, progress, stages
-from ..study import Study
-from ._config import sweep_is_active
-from ._results import starts_table
+from ... import optimize as opt
+from ...progress import info, progress, stages
+from ...study import Study
+from .._config import sweep_is_active
+from .._results import starts_table
 
 __all__ = ["run_vehicle_design", "build_vehicle_design", "QUICK", "QUICK_LQR"]
 
@@ -49,7 +49,7 @@ def _settings(d: dict) -> dict:
 
 
 def _options(s, *, starts=None, seed=None, spread="base"):
-    from ..linalg import batched_lapack
+    from ...linalg import batched_lapack
 
     # the starts run without the polish; the picked optimum is polished once (_polish_options)
     return opt.SolverOptions(starts=int(starts or s["starts"]), seed=int(s["seed"] if seed is None else seed),
@@ -67,7 +67,7 @@ def _polish_options(s):
 
 def _resonant_spring(p, f_hz):
     """Zhang & Deng's rule: K_s with omega_n = 2 pi f for the rod wing plus the reflected drive inertia."""
-    from ..vehicle import reflected_inertia
+    from ...vehicle import reflected_inertia
 
     J = float(p.body.wing_mass) * float(p.body.wing_length) ** 2 / 3.0 + float(np.asarray(reflected_inertia(p.drive))[0])
     return J * (2 * np.pi * f_hz) ** 2
@@ -92,11 +92,11 @@ def build_vehicle_design(config=None, *, ahead: bool = False) -> dict:
         dict, from the guess of :func:`flapjax.vehicle.limit_cycle_guess`), ``limits``, ``frequency_hz`` and
         ``problem`` (None when the base cycle did not converge).
     """
-    from ..config import default_config_path, resolve
-    from ..vehicle import initial_waveform, limit_cycle_guess, vehicle_params_from_config
-    from ._vehicle_config import VARIABLE_NAMES
-    from ._vehicle_chain import compile_chain_ahead, solve_base_cycle
-    from ._vehicle_design import WEIGHT_GROUPS, vehicle_design_problem
+    from ...config import default_config_path, resolve
+    from ...vehicle import initial_waveform, limit_cycle_guess, vehicle_params_from_config
+    from ._config import VARIABLE_NAMES
+    from ._chain import compile_chain_ahead, solve_base_cycle
+    from ._problem import WEIGHT_GROUPS, vehicle_design_problem
 
     cfg = resolve("vehicle_design", default_config_path("vehicle_design") if config is None else config)
     c = cfg.values
@@ -129,12 +129,12 @@ def build_vehicle_design(config=None, *, ahead: bool = False) -> dict:
 
 def _run_sweep(cfg, problem, seq_groups, limits, out, marks=()) -> dict:
     """The ``[sweep]`` designs (:func:`flapjax.design.sweep_vehicle_designs`): tables, figure and summary entry."""
-    from ..chunks import check_folder
-    from ..status import Status, status_names
+    from ...chunks import check_folder
+    from ...status import Status, count_status, status_names
     from ._plots import vehicle_pareto
-    from ._sweep import expand, pareto_mask
-    from ._vehicle_config import VARIABLE_NAMES
-    from ._vehicle_sweep import sweep_vehicle_designs, weight_candidates
+    from .._sweep import expand, pareto_mask
+    from ._config import VARIABLE_NAMES
+    from ._sweep import sweep_vehicle_designs, weight_candidates
 
     c = cfg.values
     sw = c["sweep"]
@@ -169,7 +169,7 @@ def _run_sweep(cfg, problem, seq_groups, limits, out, marks=()) -> dict:
                 status=status_names(r["status"]))
     best = int(np.argmin(np.where(feasible, r["power_W"], np.inf))) if feasible.any() else None
     summary = {"paths": list(paths), "designs": int(X.shape[0]), "wall_s": wall,
-               "status_counts": {s: int(n) for s, n in zip(*np.unique(status_names(r["status"]), return_counts=True))},
+               "status_counts": count_status(r["status"]),
                "hovering": int(ok.sum()), "within_stroke_voltage_current": int(within.sum()),
                "feasible": int(feasible.sum()), "pareto": int(front.sum()),
                "best_feasible": None if best is None else {
@@ -229,7 +229,7 @@ def sweep_key(values: dict) -> str:
     """The key of a vehicle sweep's saved chunks: the resolved config without ``[output]``, the
     ``[design]`` keys of :data:`_SOLVER_ONLY` and ``[sweep] co_design`` (so that changing how the
     co-design is solved or checked keeps the chunks, and anything else recomputes them)."""
-    from ..config import config_hash
+    from ...config import config_hash
 
     v = {k: x for k, x in values.items() if k != "output"}
     v["design"] = {k: x for k, x in v["design"].items() if k not in _SOLVER_ONLY}
@@ -283,7 +283,7 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
         ``sensitivities``, ``evaluations``, ``wall_s``, ``status``, ``baseline_sequential``,
         ``baseline_derivative_free``, ``hover``, ``sensitivity_check``, ``random_starts``.
     """
-    from ._vehicle_design import WEIGHT_GROUPS, _outputs_at, sequential_weights, weight_groups
+    from ._problem import WEIGHT_GROUPS, _outputs_at, sequential_weights, weight_groups
 
     t_all = time.perf_counter()
     bar = stages("vehicle co-design", ("base vehicle", "sequential baseline", "co-design", "derivative-free baseline",
@@ -456,7 +456,7 @@ run_vehicle_design.takes_out = True
 
 
 def _status_name(code) -> str:
-    from ..status import Status
+    from ...status import Status
 
     return Status(int(code)).name.lower() if isinstance(code, (int, np.integer)) else str(code)
 

@@ -63,10 +63,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..compilation import FAST_COMPILE, program
-from ..optimize import AbstractProblem, Evaluation
-from ..status import Status
-from ._vehicle_chain import _base_values, _Frozen, _hover_chain, _Setup  # noqa: F401  (_Frozen: tests)
+from ...compilation import FAST_COMPILE, program
+from ...optimize import AbstractProblem, Evaluation
+from ...status import Status
+from ._chain import _base_values, _Frozen, _hover_chain, _Setup  # noqa: F401  (_Frozen: tests)
 
 __all__ = ["PHYSICAL", "WEIGHT_GROUPS", "FIXED", "VEHICLE_CONSTRAINTS", "VehicleDesignProblem",
            "vehicle_design_problem", "expand_weights", "weight_groups", "sequential_weights"]
@@ -186,8 +186,8 @@ class VehicleDesignProblem(AbstractProblem):
 
     def outputs(self, x):
         """Every quantity at design ``x``: the hover chain's dict plus the exact and smooth constraint values."""
-        from ..control._weights import lqr_objective
-        from ..vehicle import peak_voltage
+        from ...control._weights import lqr_objective
+        from ...vehicle import peak_voltage
 
         k = len(self.setup.physical)
         ph = _hover_chain(self.setup, x[:k], self.fixed())
@@ -200,7 +200,7 @@ class VehicleDesignProblem(AbstractProblem):
                   _smax(jnp.abs(ph["current"]) / lim[3], ks)]
         exact = [rho, jnp.max(jnp.abs(ph["phi"])), jnp.max(vpk), jnp.max(jnp.abs(ph["current"]))]
         if self.setup.fourbar:  # transmission angle in [mu_min, 180 deg - mu_min] over the crank cycle (closed form)
-            from ..linkage import transmission_angle_range
+            from ...linkage import transmission_angle_range
 
             mu_lo, mu_hi = transmission_angle_range(self.setup.vehicle(x[:k], self.fixed())[0].drive.transmission.linkage)
             dev = jnp.stack([jnp.pi / 2 - mu_lo, mu_hi - jnp.pi / 2])
@@ -220,7 +220,7 @@ class VehicleDesignProblem(AbstractProblem):
 
     def info(self, x) -> dict:
         """Exact values at ``x``: power, constraint values against limits, hover residual, force error, cycle."""
-        from ..status import status_names
+        from ...status import status_names
 
         o = jax.tree.map(np.asarray, _outputs_at(self, jnp.asarray(x, jnp.float64)))
         lim = np.asarray(self.limits)
@@ -249,7 +249,7 @@ def _outputs_at(problem: VehicleDesignProblem, x):
 def sequential_weights(problem: VehicleDesignProblem, x, *, starts=4, steps=100, rounds=5, lr=0.1, bound=3.0, seed=0):
     """The LQR weights designed on the vehicle at ``x`` alone (:func:`flapjax.vehicle.vehicle_lqr` on its A, B):
     the last step of the sequential design. Returns vehicle_lqr's dict (on the scaled system: sx = su = 1)."""
-    from ..vehicle import vehicle_lqr
+    from ...vehicle import vehicle_lqr
 
     o = _outputs_at(problem, jnp.asarray(x, jnp.float64))
     A, B = np.asarray(o["A"]), np.asarray(o["B"])
@@ -280,7 +280,7 @@ def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple = tuple(
     Returns:
         The problem, with the base design (base K_s, N_g, wing, frequency; zero log-weights) as start 0.
     """
-    from ..vehicle import FREE_DEFAULT
+    from ...vehicle import FREE_DEFAULT
 
     for name in variables:
         if name not in PHYSICAL:
@@ -288,7 +288,7 @@ def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple = tuple(
     for name in weights:
         if name not in WEIGHT_GROUPS:
             raise ValueError(f"unknown LQR weight group {name!r}; known: {list(WEIGHT_GROUPS)}")
-    from ..vehicle import u_to_controls
+    from ...vehicle import u_to_controls
 
     physical = tuple(n for n in PHYSICAL if n in variables)
     y, u, T = (np.asarray(c, np.float64) for c in cycle)

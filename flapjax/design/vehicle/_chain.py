@@ -1,6 +1,6 @@
 """The vehicle co-design's hover chain: the static setup of the problem and, at a design, its hovering limit
 cycle with everything the problem needs at it (power, force error, the scaled per-wingbeat Jacobians A, B,
-the sampled stroke and currents) and their exact first derivatives (:mod:`._vehicle_design`, "Derivatives").
+the sampled stroke and currents) and their exact first derivatives (:mod:`._problem`, "Derivatives").
 
 * :class:`_Setup` (base vehicle, warm start, numerics) and :meth:`_Setup.vehicle`, the vehicle at a design.
 * :func:`_root_step` and :func:`_ab_tangents`: the two compiled programs; :func:`_newton_host`: the Newton on
@@ -25,11 +25,11 @@ import jax.numpy as jnp
 import numpy as np
 from jax.custom_derivatives import SymbolicZero
 
-from ..compilation import FAST_COMPILE, program
-from ..status import Status
+from ...compilation import FAST_COMPILE, program
+from ...status import Status
 
 if TYPE_CHECKING:
-    from ._vehicle_design import VehicleDesignProblem
+    from ._problem import VehicleDesignProblem
 
 __all__ = ["solve_base_cycle", "compile_chain_ahead"]
 
@@ -127,7 +127,7 @@ class _Setup(eqx.Module):
 
 def _scaled(p, T, A, B):
     """dP/dy, dP/du on the scaled system of :func:`flapjax.vehicle.vehicle_lqr`: (sx_j / sx_i) A_ij, (su_j / sx_i) B_ij."""
-    from ..vehicle import input_scale, state_scale
+    from ...vehicle import input_scale, state_scale
 
     sx, su = state_scale(p, T), jnp.asarray(input_scale(p))
     return A * sx[None, :] / sx[:, None], B * su[None, :] / sx[:, None]
@@ -137,7 +137,7 @@ def _at_cycle(setup: _Setup, p, y, u, T1, st):
     """Everything the sweep needs at a solved cycle (y, u, T1) of vehicle ``p``: power, force
     error, periodicity residual, the scaled per-wingbeat Jacobians A, B, the sampled stroke and current, and
     the status (``st``: the solve's; NOT_CONVERGED where the residual exceeds 1e-9)."""
-    from ..vehicle import crank_shift, state_scale, trajectory, wingbeat
+    from ...vehicle import crank_shift, state_scale, trajectory, wingbeat
 
     def beat(y_, u_):
         y1, I, s = wingbeat(p, y_, u_, T1, steps=setup.steps)
@@ -178,8 +178,8 @@ def _split_w(setup: _Setup, w):
 def _inputs(setup: _Setup, zeta, held):
     """The wingbeat's inputs w at zeta = (z [16] shooting unknowns of :func:`flapjax.vehicle.hover_solution`,
     xp [n], fixed [4]), the held control coordinates being ``held`` (the base's, ``setup.held``)."""
-    from ..vehicle import controls_to_u
-    from ..vehicle._hover import _shooting
+    from ...vehicle import controls_to_u
+    from ...vehicle._hover import _shooting
 
     n = len(setup.physical)
     z, xp, fixed = zeta[:16], zeta[16:16 + n], zeta[16 + n:]
@@ -193,8 +193,8 @@ def _inputs(setup: _Setup, zeta, held):
 @program(name="flapjax.design.vehicle_start")
 def _start(setup: _Setup, xp, fixed, y, u, T):
     """The shooting unknowns z [16] of the warm start (y, u, T) at the design (``setup``: a ``model``)."""
-    from ..vehicle import u_to_controls
-    from ..vehicle._hover import _shooting
+    from ...vehicle import u_to_controls
+    from ...vehicle._hover import _shooting
 
     p, Tv = setup.vehicle(xp, fixed)
     T = Tv if "drive.frequency" in setup.physical else T
@@ -204,8 +204,8 @@ def _start(setup: _Setup, xp, fixed, y, u, T):
 def _beat(setup: _Setup, w):
     """One wingbeat from w (dense Tsit5, fixed steps): y(T), the electrical energy and force integrals, and
     phi and the currents at ``samples`` times of the period; status."""
-    from ..vehicle import stroke_and_current, voltage
-    from ..vehicle._wingbeat import _solve, _split
+    from ...vehicle import stroke_and_current, voltage
+    from ...vehicle._wingbeat import _solve, _split
 
     y0, u, T, xp, fixed = _split_w(setup, w)
     p, _ = setup.vehicle(xp, fixed)
@@ -229,7 +229,7 @@ def _root_step(setup: _Setup, zeta, held):
     that the program is keyed by :attr:`_Setup.tangent_model` and prepared before the base cycle): the outputs (shooting residual ``r``, power, force error,
     y, u, T, the sampled phi and currents), their Jacobians ``d`` in zeta, the scaled A, B, the wingbeat
     inputs w with dw/dzeta, and the status (forward mode: one wingbeat with len(w) tangents)."""
-    from ..vehicle import crank_shift, state_scale
+    from ...vehicle import crank_shift, state_scale
 
     w = _inputs(setup, zeta, held)
     dw = jax.jacfwd(lambda q: _inputs(setup, q, held))(zeta)
@@ -258,7 +258,7 @@ def _root_step(setup: _Setup, zeta, held):
 def _ab(setup: _Setup, w):
     """The scaled per-wingbeat Jacobians A = dP/dy, B = dP/du at w (:func:`_scaled`), from the wingbeat without
     dense output (y(T) alone: the same steps as :func:`_beat`'s, 3 s less to compile with the quick settings)."""
-    from ..vehicle._wingbeat import _wingbeat_jit
+    from ...vehicle._wingbeat import _wingbeat_jit
 
     y0, u, T, xp, fixed = _split_w(setup, w)
     p, _ = setup.vehicle(xp, fixed)

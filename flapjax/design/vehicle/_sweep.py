@@ -35,7 +35,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from ..status import Status
+from ...status import Status
 
 __all__ = ["continuation_order", "newton_chord", "sweep_vehicle_designs", "weight_candidates", "SWEEP_OUTPUTS"]
 
@@ -100,7 +100,7 @@ def newton_chord(fun, z0, newton_steps: int, chord_steps: int):
     Returns:
         The last iterate [n].
     """
-    from ..linalg import gauss_solve
+    from ...linalg import gauss_solve
 
     def update(z, J, r):
         z1 = z + gauss_solve(J, -r)
@@ -122,9 +122,9 @@ def newton_chord(fun, z0, newton_steps: int, chord_steps: int):
 
 
 def _design(setup, newton_steps, chord_steps, fixed, element):
-    from ..vehicle import controls_to_u, peak_voltage, u_to_controls
-    from ..vehicle._hover import _shooting
-    from ._vehicle_chain import _at_cycle
+    from ...vehicle import controls_to_u, peak_voltage, u_to_controls
+    from ...vehicle._hover import _shooting
+    from ._chain import _at_cycle
 
     xp, y0, u0 = element
     p, T = setup.vehicle(xp, fixed)
@@ -153,9 +153,9 @@ def _spectral_radii(A, B, thetas):
     (:func:`flapjax.linalg.mapped`): a vmapped batch of DAREs
     (the doubling iteration with LAPACK solves inside a while loop) can stall XLA:CPU's thread pool
     (:mod:`flapjax.linalg`; the history is in the development notes); mapped, it runs."""
-    from ..control._weights import lqr_objective
-    from ..linalg import mapped
-    from ._vehicle_design import expand_weights
+    from ...control._weights import lqr_objective
+    from ...linalg import mapped
+    from ._problem import expand_weights
 
     n, c = A.shape[0], thetas.shape[0]
     pairs = (jnp.repeat(A, c, axis=0), jnp.repeat(B, c, axis=0), jnp.tile(thetas, (n, 1)))
@@ -180,9 +180,9 @@ def sweep_vehicle_designs(problem, X, *, newton_steps: int = 4, chord_steps: int
         dict of (n,) arrays in the order of ``X``: :data:`SWEEP_OUTPUTS`, ``order`` (solve position) and
         ``parent`` (warm-start design, -1: the base), plus ``chunks`` (computed, reused, total).
     """
-    from ..chunks import run_chunked
-    from ..sharding import batched_map
-    from ._vehicle_design import WEIGHT_GROUPS
+    from ...chunks import run_chunked
+    from ...sharding import batched_map
+    from ._problem import WEIGHT_GROUPS
 
     setup = problem.setup
     X = np.asarray(X, np.float64).reshape(-1, len(setup.physical))

@@ -9,9 +9,9 @@ a variable left out or given as ``[]`` (or the frequency, by default) stays at t
 
 from __future__ import annotations
 
-from ..config import ConfigError, Field, Kind, load
-from ..vehicle._config import MAX_STEPS_PER_PERIOD
-from ._config import PathTable, _check_sweep
+from ...config import ConfigError, Field, Kind, load
+from ...vehicle._config import MAX_STEPS_PER_PERIOD
+from .._config import PathTable, _check_sweep
 
 __all__ = ["VEHICLE_DESIGN_SCHEMA", "VEHICLE_SWEEP_SCHEMA", "KIND", "load_vehicle_design_config"]
 
@@ -95,7 +95,7 @@ VARIABLE_NAMES = {"spring_stiffness": "spring.stiffness", "gear_ratio": "gear.ra
 
 
 def _schema():
-    from ..vehicle._config import vehicle_schema
+    from ...vehicle._config import vehicle_schema
 
     s = vehicle_schema()
     s["design"] = VEHICLE_DESIGN_SCHEMA
@@ -104,7 +104,7 @@ def _schema():
 
 
 def _check(values, file):
-    from ..vehicle._config import KIND as VEHICLE
+    from ...vehicle._config import KIND as VEHICLE
 
     VEHICLE.check(values, file)
     fourbar = values["drive"]["kind"] == "fourbar"
@@ -131,13 +131,13 @@ def _check(values, file):
 
 
 def _prepare(defaults, user, file):
-    from ..vehicle._config import KIND as VEHICLE
+    from ...vehicle._config import KIND as VEHICLE
 
     return VEHICLE.prepare(defaults, user, file)
 
 
 def _tables():
-    from ..vehicle._config import _TABLES
+    from ...vehicle._config import _TABLES
 
     return tuple(_TABLES) + ("design", "sweep")
 

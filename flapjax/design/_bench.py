@@ -1,13 +1,13 @@
-"""The resonant-actuator vehicle as one pytree, addressed by config-style dotted paths.
+"""The resonant actuator's bench as one pytree, addressed by config-style dotted paths.
 
-A :class:`Vehicle` bundles a wing (Table I summary or planform), the actuator,
-the air and the drive. Every scalar a designer may vary is named by the dotted
+An :class:`ActuatorBench` is one wing on the actuator: it bundles a wing (Table I summary
+or planform), the actuator (motor, gear, spring), the air and the drive. Every scalar a designer may vary is named by the dotted
 path of its config key (``"actuator.gear.ratio"``, ``"wings.span"``, ...):
 :data:`PARAMETERS` maps each path to its leaf, its config unit and its SI unit,
 so that config values convert at the boundary and :func:`set_values` /
 :func:`get_values` work under ``jit``, ``vmap`` and ``grad``.
 
-:func:`vehicle_metrics` gives the steady-state performance of a vehicle: by
+:func:`bench_metrics` gives the steady-state performance of a bench: by
 harmonic balance of eq. (11) (default) or by the analytic theory (eq. (31) and
 eqs. (42)-(44)), at ω_n (Zhang & Deng's recommendation) or at a given drive
 frequency.
@@ -27,10 +27,10 @@ from .. import actuator as rz
 from ..actuator import Actuator, Aero, HarmonicOptions, PlanformWing, Spring, Wing, WireSpring, lump, steady_state_harmonic
 from ..status import Status
 
-__all__ = ["Vehicle", "Parameter", "PARAMETERS", "parameter", "parameter_names", "set_values", "get_values", "VehicleMetrics", "vehicle_metrics"]
+__all__ = ["ActuatorBench", "Parameter", "PARAMETERS", "parameter", "parameter_names", "set_values", "get_values", "BenchMetrics", "bench_metrics"]
 
-class Vehicle(eqx.Module):
-    """Wing + actuator + air + drive of the resonant actuator (SI).
+class ActuatorBench(eqx.Module):
+    """One wing on the resonant actuator: wing + actuator + air + drive (SI).
 
     Fields:
         wing: :class:`~flapjax.actuator.Wing` (Table I form) or :class:`~flapjax.actuator.PlanformWing`.
@@ -60,11 +60,11 @@ class Vehicle(eqx.Module):
 
 @dataclasses.dataclass(frozen=True)
 class Parameter:
-    """A named scalar of a :class:`Vehicle`.
+    """A named scalar of a :class:`ActuatorBench`.
 
     Attributes:
         path: the dotted config path. where: leaf accessor. unit: unit of a bare
-        config number. si: internal unit. applies: whether the vehicle has this leaf.
+        config number. si: internal unit. applies: whether the bench has this leaf.
         doc: what it is.
     """
 
@@ -124,12 +124,12 @@ def parameter(path: str) -> Parameter:
     return PARAMETERS[path]
 
 
-def parameter_names(v: Vehicle) -> tuple[str, ...]:
-    """The paths that exist on this vehicle (its spring, wing form and frequency mode)."""
+def parameter_names(v: ActuatorBench) -> tuple[str, ...]:
+    """The paths that exist on this bench (its spring, wing form and frequency mode)."""
     return tuple(p for p, spec in PARAMETERS.items() if spec.applies(v))
 
 
-def set_values(v: Vehicle, names: tuple[str, ...], values) -> Vehicle:
+def set_values(v: ActuatorBench, names: tuple[str, ...], values) -> ActuatorBench:
     """Return ``v`` with the named leaves replaced by ``values`` (sequence or array, SI)."""
     if not names:
         return v
@@ -138,13 +138,13 @@ def set_values(v: Vehicle, names: tuple[str, ...], values) -> Vehicle:
     return eqx.tree_at(lambda t: tuple(w(t) for w in wheres), v, vals)
 
 
-def get_values(v: Vehicle, names: tuple[str, ...]) -> Float[Array, " n"]:
+def get_values(v: ActuatorBench, names: tuple[str, ...]) -> Float[Array, " n"]:
     """The named leaves of ``v`` as a vector (SI)."""
     return jnp.stack([jnp.asarray(PARAMETERS[n].where(v), jnp.float64) for n in names]) if names else jnp.zeros((0,))
 
 
-class VehicleMetrics(eqx.Module):
-    """Steady-state performance of a vehicle (SI; broadcast over any batch axes).
+class BenchMetrics(eqx.Module):
+    """Steady-state performance of a bench (SI; broadcast over any batch axes).
 
     Fields: lift_mean_N, efficiency (aerodynamic / electrical power, eq. (44)),
     power_electrical_W, power_aero_W, amplitude_rad (stroke half-amplitude),
@@ -166,8 +166,8 @@ class VehicleMetrics(eqx.Module):
     status: Int[Array, "..."]
 
 
-METRIC_NAMES = tuple(f.name for f in dataclasses.fields(VehicleMetrics) if f.name != "status")
-"""Fields of :class:`VehicleMetrics` (less ``status``): the steady-state metrics of a vehicle."""
+METRIC_NAMES = tuple(f.name for f in dataclasses.fields(BenchMetrics) if f.name != "status")
+"""Fields of :class:`BenchMetrics` (less ``status``): the steady-state metrics of a bench."""
 
 
 def _analytic(s, V, Omega):
@@ -195,17 +195,17 @@ def _analytic(s, V, Omega):
     )
 
 
-def vehicle_metrics(v: Vehicle, method: str = "harmonic", harmonics: HarmonicOptions = HarmonicOptions()) -> VehicleMetrics:
-    """Steady-state metrics of one vehicle (vmap for batches).
+def bench_metrics(v: ActuatorBench, method: str = "harmonic", harmonics: HarmonicOptions = HarmonicOptions()) -> BenchMetrics:
+    """Steady-state metrics of one bench (vmap for batches).
 
     Arguments:
-        v: the vehicle.
+        v: the bench.
         method: ``"harmonic"`` (periodic steady state of eq. (11) by harmonic balance,
             :func:`flapjax.actuator.steady_state_harmonic`) or ``"analytic"`` (eq. (31) + eqs. (42)-(44)).
         harmonics: harmonic-balance resolution.
 
     Returns:
-        :class:`VehicleMetrics`; jit/vmap/grad-able (``grad`` through the harmonic
+        :class:`BenchMetrics`; jit/vmap/grad-able (``grad`` through the harmonic
         balance uses the implicit function theorem).
     """
     s = lump(v.summary_wing(), v.actuator, v.aero)
@@ -221,7 +221,7 @@ def vehicle_metrics(v: Vehicle, method: str = "harmonic", harmonics: HarmonicOpt
         raise ValueError(f"method must be 'harmonic' or 'analytic', got {method!r}")
     vals = jnp.stack([r[k] for k in r if k != "status"])
     status = jnp.where(jnp.all(jnp.isfinite(vals)), r["status"], Status.UNSTABLE).astype(jnp.int32)
-    return VehicleMetrics(
+    return BenchMetrics(
         frequency_hz=Omega / (2 * jnp.pi),
         natural_frequency_hz=wn / (2 * jnp.pi),
         drive_amplitude=V * jnp.ones_like(Omega),
