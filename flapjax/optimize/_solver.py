@@ -150,6 +150,13 @@ def _consider(best, problem, u, c, ev, opts):
     return _Best(jnp.where(take, u, best.u), jnp.where(take, ev.report * (-1.0 if problem.maximize else 1.0), best.report))
 
 
+def _track(best, problem, u, mult, rho, scale, opts):
+    """``(best, 1)``: ``best`` updated with point ``u`` by :func:`_consider`, by one evaluation of its own (a
+    line search's accepted point carries its value and gradient but not its constraints and status)."""
+    _, (c, ev) = _merit(problem, u, mult, rho, scale)
+    return _consider(best, problem, u, c, ev, opts), jnp.asarray(1, jnp.int32)
+
+
 def _adam_round(problem, u, mult, rho, scale, k, best, opts):
     lr0 = jnp.maximum(opts.lr * opts.lr_outer_decay**k, 10 * opts.lr_final) if opts.lr_outer_decay != 1.0 else opts.lr
     decay = (opts.lr_final / lr0) ** (1.0 / opts.inner) if opts.lr_final != opts.lr else 1.0
@@ -190,9 +197,8 @@ def _lbfgs_round(problem, u, mult, rho, scale, best, opts):
         g2 = optax.tree_utils.tree_get(state, "grad")
         v2 = optax.tree_utils.tree_get(state, "value")
         if opts.track_best:  # every accepted iterate is a candidate (an AL round may end just infeasible)
-            u2 = _to_u(z2, opts)
-            _, (c2, e2) = _merit(problem, u2, mult, rho, scale)
-            best = _consider(best, problem, u2, c2, e2, opts)
+            best, n = _track(best, problem, _to_u(z2, opts), mult, rho, scale, opts)
+            ev = ev + n
         return z2, v2, g2, state, k + 1, ev, jnp.linalg.norm(g2), jnp.abs(v - v2) / (1.0 + jnp.abs(v)), best
 
     c0 = (z, v0, g0, opt.init(z), jnp.asarray(0), jnp.asarray(1, jnp.int32), jnp.linalg.norm(g0), jnp.asarray(jnp.inf),
@@ -212,24 +218,23 @@ def augmented_lagrangian(problem: AbstractProblem, u0, scale, opts: SolverOption
             u, best, e = _adam_round(stage, u, mult, rho, scale, k, best, opts)
         else:
             u, best, e = _lbfgs_round(stage, u, mult, rho, scale, best, opts)
-        _, c, _ = scaled(stage, u, scale)
+        _, c, _ = scaled(stage, u, scale)  # the round's end point: one more evaluation
         c = jnp.where(jnp.isfinite(c), c, 1.0)
         eq = _is_eq(problem)
         mult = jnp.where(eq, mult + rho * c, jnp.maximum(0.0, mult + rho * c))
         v = violation(problem, c)
         grow = (v > opts.rho_shrink * viol) & (v > opts.feasibility_tol)
         rho = jnp.where(grow, jnp.minimum(rho * opts.rho_growth, opts.rho_max), rho)
-        return u, mult, rho, v, k + 1, best, evals + e
+        return u, mult, rho, v, k + 1, best, evals + e + 1
 
     def cond(carry):
         more = carry[4] < opts.outer
         return more & (carry[3] > opts.feasibility_tol) if opts.stop_when_feasible else more
 
-    best0 = _Best(u0, jnp.asarray(jnp.inf))
+    best0, evals0 = _Best(u0, jnp.asarray(jnp.inf)), jnp.asarray(0, jnp.int32)
     if opts.track_best:  # the start itself is a candidate: the result is never worse than it
-        _, (c0, ev0) = _merit(problem.anneal(1.0), u0, jnp.zeros((nc,)), opts.rho, scale)
-        best0 = _consider(best0, problem, u0, c0, ev0, opts)
-    init = (u0, jnp.zeros((nc,)), jnp.asarray(opts.rho), jnp.asarray(jnp.inf), jnp.asarray(0), best0, jnp.asarray(0, jnp.int32))
+        best0, evals0 = _track(best0, problem.anneal(1.0), u0, jnp.zeros((nc,)), opts.rho, scale, opts)
+    init = (u0, jnp.zeros((nc,)), jnp.asarray(opts.rho), jnp.asarray(jnp.inf), jnp.asarray(0), best0, evals0)
     with jax.numpy_dtype_promotion("standard"):  # optax mixes int32 counts and floats
         u, mult, rho, _, _, best, evals = jax.lax.while_loop(cond, outer, init)
     return u, mult, rho, best, evals
@@ -459,7 +464,7 @@ def one_start(problem: AbstractProblem, u0, scale, opts: SolverOptions) -> dict:
                            jnp.where(feasible & jnp.isfinite(f), Status.OK, Status.INFEASIBLE))
     polish_evals = polish_evaluations(n, nc, opts, rounds) if opts.polish else 0
     out = dict(u=u, mult=mult, f=f, c=c, report=ev.report, status=status.astype(jnp.int32), kkt_residual=res,
-               polished=ok, at_lo=sets[0], at_hi=sets[1], active=sets[2], evaluations=evals + polish_evals)
+               polished=ok, at_lo=sets[0], at_hi=sets[1], active=sets[2], evaluations=evals + polish_evals + 1)
     if blocks is not None:
         out.update(hessian=blocks[0], constraint_jacobian=blocks[1])
     return out

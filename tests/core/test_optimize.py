@@ -64,7 +64,8 @@ def _scipy(p):
 
 # Adam on a curved equality manifold needs a stiff penalty and converges slowly: the
 # equality-constrained problems (the linkage) use L-BFGS.
-@pytest.mark.parametrize("inner,equality", [("adam", False), ("lbfgs", False), ("lbfgs", True)])
+@pytest.mark.parametrize("inner,equality", [("adam", False), ("lbfgs", False),
+                                             pytest.param("lbfgs", True, marks=pytest.mark.slow)])
 def test_matches_slsqp_and_verifies(inner, equality):
     p = _problem(equality)
     opts = SolverOptions(starts=4, inner_solver=inner, outer=10, inner=150 if inner == "adam" else 60)
@@ -284,3 +285,30 @@ def test_polish_takes_the_newton_step_of_an_ill_conditioned_problem():
         jnp.full((3,), 0.5))
     assert np.max(np.abs(np.asarray(u) - [0.3, 0.6, 0.45])) < 1e-8, u
     assert float(res) < 1e-12
+
+
+class _Counted(Quadratic):
+    """The quadratic problem, counting its forward evaluations on the host."""
+
+    def evaluate(self, x):
+        jax.debug.callback(_COUNT.append, 1)
+        return super().evaluate(x)
+
+
+_COUNT: list = []
+
+
+@pytest.mark.parametrize("inner", ["adam", "lbfgs"])
+def test_every_model_evaluation_is_counted(inner):
+    """A start's evaluation count equals the number of times the solver ran the model: line-search trials,
+    the best-so-far candidates, each round's end point and the final point included (no polish here, whose
+    count is by formula)."""
+    from flapjax.optimize._solver import one_start
+
+    q = _problem()
+    p = _Counted(q.lower, q.upper, q.a, q.b, q.c, q.e)
+    opts = SolverOptions(starts=1, inner_solver=inner, outer=3, inner=8, polish=False, track_best=True)
+    _COUNT.clear()
+    out = jax.jit(lambda u0: one_start(p, u0, 1.0, opts))(jnp.asarray([0.3, 0.6]))
+    jax.effects_barrier()
+    assert int(out["evaluations"]) == len(_COUNT) > 3 * 8
