@@ -112,6 +112,7 @@ nav:
       - flapjax.config: api/config.md
       - flapjax.study: api/study.md
       - flapjax.status: api/status.md
+      - flapjax.plotting: api/plotting.md
       - flapjax.sharding: api/sharding.md
       - flapjax.chunks: api/chunks.md
       - flapjax.io: api/io.md
