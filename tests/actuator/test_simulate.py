@@ -154,7 +154,7 @@ def test_harmonic_balance_matches_solve_ivp(i, f_hz, drive):
     assert float(r.power_mechanical_W) == pytest.approx(float(r.power_aero_W), rel=1e-9)
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_harmonic_balance_matches_transient_on_the_paper_grid():
     from zd_fixtures import table1
 

@@ -68,7 +68,7 @@ def test_per_wing_voltages_are_batched():
     assert float(r.sim.amplitude_rad[1, 0]) == pytest.approx(float(one.amplitude_rad), rel=1e-12)
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_characteristic_frequencies_on_the_paper_grid():
     """Zhang & Deng's claims for all ten wings at 6 V, from the paper's 1 Hz grid refined on the model.
 
@@ -96,6 +96,7 @@ def test_characteristic_frequencies_on_the_paper_grid():
         assert np.all(np.asarray(getattr(o, m)).reshape(10, 2) < np.asarray(c.value_sim)[:, k : k + 1])
 
 
+@pytest.mark.cli
 def test_sharded_sweep_matches_single_device(tmp_path):
     code = textwrap.dedent(
         """

@@ -36,7 +36,7 @@ paper_step = 5.0
 FIGS = ("fig7d_amplitudes.png", "fig8_frequency_response.png", "fig9_characteristic.png", "fig11cd_peak_frequencies.png")
 
 
-@pytest.mark.slow
+@pytest.mark.cli
 def test_sweep_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path, capsys):
     cfg = tmp_path / "small.toml"
     cfg.write_text(SMALL)

@@ -84,6 +84,7 @@ class _Chebyshev(AbstractProblem):
         return Evaluation(f, jnp.zeros((0,)), jnp.zeros((0,)), jnp.asarray(0, jnp.int32), f)
 
 
+@pytest.mark.slow
 def test_nonsmooth_method_finds_the_chebyshev_fit_of_an_lp():
     rng = np.random.default_rng(0)
     A, b = rng.normal(size=(12, 3)), rng.normal(size=12)
@@ -150,7 +151,7 @@ def test_flight_spec_constraints_match_a_numpy_simulation():
         assert v == pytest.approx(ref[name], rel=1e-10, abs=1e-12), name
 
 
-@pytest.mark.parametrize("form", ["diagonal", "full"])
+@pytest.mark.parametrize("form", [pytest.param("diagonal", marks=pytest.mark.slow), "full"])
 def test_exact_objective_and_constraints_have_the_gradients_of_central_differences(form):
     A, B = _system()
     problem = L.weight_problem(A, B, bound=3.0, form=form, flight=_spec(A, B), smooth=False)

@@ -84,7 +84,7 @@ def _small(tmp_path):
     return f
 
 
-@pytest.mark.slow
+@pytest.mark.cli
 def test_control_cli_happy_path_refuses_a_finished_out_and_overwrites(tmp_path, capsys):
     f, out = _small(tmp_path), tmp_path / "run"
     # 3 wingbeats cannot recover to 1 %: the study is not ok (exit 1), and says which recoveries failed

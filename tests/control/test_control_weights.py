@@ -17,6 +17,8 @@ from flapjax.control import dlqr
 from flapjax.hover import NEUTRAL_STATES, neutral_directions
 from flapjax.status import Status
 
+pytestmark = pytest.mark.xdist_group("control_weights")  # its module fixture is built once, on one worker
+
 
 def _system(n=4, m=2, seed=3):
     rng = np.random.default_rng(seed)

@@ -83,6 +83,7 @@ def _sweep(tmp_path, name, *extra):
     return main(["sweep", str(cfg), "--out", str(out), "--no-plots", "-q", *extra]), out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(CASES))
 def test_adversarial_sweep(tmp_path, name, capsys):
     expected = CASES[name][2]
@@ -110,6 +111,7 @@ def test_adversarial_sweep(tmp_path, name, capsys):
             assert all(math.isfinite(float(v)) for k, v in r.items() if k not in ("grid", "wing", "status"))
 
 
+@pytest.mark.slow
 def test_stiff_spring_puts_resonance_far_above_the_grid(tmp_path):
     code, out = _sweep(tmp_path, "very stiff spring")
     w = json.loads((out / "summary.json").read_text())["wings"][0]
@@ -162,6 +164,7 @@ def test_every_command_has_allow_failures_quiet_and_verbose():
         assert a.verbose
 
 
+@pytest.mark.cli
 def test_failed_solve_inside_a_program_is_nan_not_an_exception():
     """Under equinox's default error mode (``EQX_ON_ERROR`` unset: raise), which ``import flapjax`` leaves
     alone: the analytic co-design's derivative program (eq. (31)'s root in log A, differentiated by the

@@ -111,6 +111,7 @@ def test_prefetch_loads_the_last_runs_programs(tmp_path):
     assert len(err) <= 1 and all(e.startswith("warning: compilation cache") for e in err), err
 
 
+@pytest.mark.cli
 def test_unusable_folder_compiles_without_the_cache(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("a file, not a folder")
@@ -129,6 +130,7 @@ def test_unusable_folder_compiles_without_the_cache(tmp_path):
         assert len(err) == 1, err
 
 
+@pytest.mark.cli
 def test_full_disk_gives_one_warning_and_correct_results(tmp_path):
     # every write above 4 kB fails (EFBIG), as on a full disk: programs and compiled code alike
     out, err = _run(tmp_path, 1.0, 4096)
@@ -136,6 +138,7 @@ def test_full_disk_gives_one_warning_and_correct_results(tmp_path):
     assert len(err) == 1 and err[0].startswith("warning: compilation cache"), err
 
 
+@pytest.mark.cli
 def test_no_cache_switch(tmp_path):
     out, err = _run(tmp_path, env_extra={"FLAPJAX_NO_CACHE": "1"})
     _check(out, 1.0)

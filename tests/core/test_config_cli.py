@@ -73,6 +73,7 @@ def test_malformed_config_one_line_exit_2(tmp_path, capsys, case):
     assert str(p) in err[0] and key in err[0] and msg in err[0], err[0]
 
 
+@pytest.mark.cli
 def test_malformed_config_subprocess_has_no_traceback(tmp_path):
     p = _write(tmp_path, "[air]\ndensity = 0\n")
     r = subprocess.run([sys.executable, "-m", "flapjax.cli", "sweep", str(p)], capture_output=True, text=True, timeout=120)
@@ -157,7 +158,7 @@ def test_help_shows_examples(capsys):
         assert "--quiet" in out and "--verbose" in out, name
 
 
-@pytest.mark.slow
+@pytest.mark.cli
 def test_sweep_cli_end_to_end(tmp_path, capsys):
     cfg = _write(tmp_path, SMALL)
     out = tmp_path / "run"

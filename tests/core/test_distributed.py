@@ -68,7 +68,7 @@ def _run_all(jobs: dict) -> None:
         pytest.fail(f"{failed}\n{tails}")
 
 
-@pytest.mark.slow
+@pytest.mark.cli
 def test_two_processes_equal_one_process(tmp_path):
     port = _free_port()
     dist = dict(FLAPJAX_COORDINATOR=f"127.0.0.1:{port}", FLAPJAX_NUM_PROCESSES="2")

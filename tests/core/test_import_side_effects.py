@@ -9,6 +9,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 SUBPACKAGES = ("actuator", "linkage", "hover", "vehicle", "orbit", "control", "design", "optimize", "config", "study",
                "status", "sharding", "chunks", "io", "linalg", "compilation", "benchmark", "cli")
 
@@ -71,6 +73,7 @@ print(json.dumps(msgs))
     assert len(msgs) == 2 and all(m is not None and "jax_enable_x64" in m and "\n" not in m for m in msgs), msgs
 
 
+@pytest.mark.slow
 def test_a_failed_implicit_derivative_is_nan_not_an_exception():
     """With equinox's default mode (``EQX_ON_ERROR`` unset: raise), the implicit derivative of a root through
     :class:`flapjax.linalg.ImplicitAdjoint` matches the closed form, a singular one is non-finite (no

@@ -47,7 +47,7 @@ def _env(cache):
     return env
 
 
-@pytest.mark.slow
+@pytest.mark.cli
 def test_ctrl_c_on_a_terminal_during_a_cold_vehicle_run(tmp_path, capsys):
     cfg = tmp_path / "vehicle.toml"
     cfg.write_text(CONFIG)

@@ -103,6 +103,7 @@ def test_enough_cases_across_the_commands():
     assert all(commands.count(c) >= 4 for c in ("sweep", "linkage", "hover", "control"))
 
 
+@pytest.mark.cli
 @pytest.mark.parametrize("argv_text", [
     (["sweep"], "[[wings]]\n" + WING.replace("span = 40", 'span = "3 kg"'), "wings[0].span: units of '3 kg' are not compatible with mm"),
     (["hover"], "[wing]\nlength = 0\n", "wing.length: must be positive, got 0 m"),

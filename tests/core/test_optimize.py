@@ -64,7 +64,7 @@ def _scipy(p):
 
 # Adam on a curved equality manifold needs a stiff penalty and converges slowly: the
 # equality-constrained problems (the linkage) use L-BFGS.
-@pytest.mark.parametrize("inner,equality", [("adam", False), ("lbfgs", False),
+@pytest.mark.parametrize("inner,equality", [("adam", False), pytest.param("lbfgs", False, marks=pytest.mark.slow),
                                              pytest.param("lbfgs", True, marks=pytest.mark.slow)])
 def test_matches_slsqp_and_verifies(inner, equality):
     p = _problem(equality)
@@ -84,7 +84,7 @@ def test_matches_slsqp_and_verifies(inner, equality):
         np.testing.assert_allclose(m.x, r.x, rtol=1e-9)
 
 
-@pytest.mark.parametrize("hessian", ["autodiff", "central"])
+@pytest.mark.parametrize("hessian", ["autodiff", pytest.param("central", marks=pytest.mark.slow)])
 def test_sensitivities_match_central_differences(hessian):
     """Envelope sensitivities against central differences of the optimum re-solved by KKT Newton, and an
     independent SLSQP re-solve; with ``polish_hessian="central"`` the polish and the re-solves are chord
@@ -115,6 +115,7 @@ def test_sensitivities_match_central_differences(hessian):
     np.testing.assert_allclose(r.sensitivities["e"], (fp - fm) / (2 * h), rtol=1e-4)
 
 
+@pytest.mark.slow
 def test_polish_result_of_an_unpolished_solve():
     """``polish_result`` polishes a finished AL result once (central differences or autodiff): it verifies
     and lands on SLSQP's optimum."""
@@ -130,6 +131,7 @@ def test_polish_result_of_an_unpolished_solve():
         assert (r.kkt_blocks is not None) == (hessian == "central")
 
 
+@pytest.mark.slow
 def test_grid_local_and_nelder_mead_agree():
     p = _problem(False)
     r = solve(p, SolverOptions(starts=4))

@@ -105,7 +105,7 @@ def _numbers(out):
     return s["wings"], s["status_counts"], s["results_sha256"], s["chunks"]
 
 
-@pytest.mark.slow
+@pytest.mark.cli
 def test_sweep_killed_and_resumed_matches_a_clean_run(tmp_path, capsys):
     cfg = tmp_path / "c.toml"
     cfg.write_text(CONFIG)

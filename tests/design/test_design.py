@@ -26,6 +26,8 @@ from flapjax.optimize import SolverOptions, solve
 
 from zd_fixtures import system, table1, wing
 
+pytestmark = pytest.mark.xdist_group("design_shipped")  # its module fixture is built once, on one worker
+
 
 def _bench(i=5, **kw):
     p = table1()
@@ -235,6 +237,7 @@ _SHARDED = """
 import jax, numpy as np
 from flapjax.design import evaluate_designs, load_design_config
 from flapjax.actuator import stack
+
 assert jax.device_count() == 2, jax.devices()
 cfg = load_design_config()
 v = stack([cfg.bench()])

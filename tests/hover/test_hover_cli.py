@@ -104,7 +104,7 @@ SUMMARY_KEYS = {"period_s", "frequency_hz", "u_star", "x_star", "periodicity_res
                 "shooting_residual", "newton_iterations", "solve_time_s", "status_counts", "provenance"}
 
 
-@pytest.mark.slow
+@pytest.mark.cli
 def test_hover_cli_happy_path_refuses_finished_out_and_overwrites(tmp_path, capsys):
     cfg = tmp_path / "small.toml"
     cfg.write_text(SMALL)

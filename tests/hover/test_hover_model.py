@@ -3,6 +3,7 @@
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 from scipy.integrate import solve_ivp
 
 import flapjax  # noqa: F401  (float64)
@@ -39,6 +40,7 @@ def _random_states(key, n):
     return q, qd
 
 
+@pytest.mark.slow
 def test_mass_matrix_symmetric_positive_definite():
     q, _ = _random_states(jax.random.PRNGKey(0), 32)
     D = np.asarray(jax.jit(jax.vmap(lambda q_: mass_matrix(P, q_)))(q))
@@ -53,6 +55,7 @@ def test_mass_matrix_symmetric_positive_definite():
     np.testing.assert_allclose(quad, T, rtol=1e-13)
 
 
+@pytest.mark.slow
 def test_kane_form_equals_the_lagrangian():
     """mass_and_bias (partial velocities, used by the dynamics) equals the second derivatives of T and V."""
     q, qd = _random_states(jax.random.PRNGKey(2), 4)
@@ -91,6 +94,7 @@ def test_free_wings_conserve_energy_and_momentum():
     assert float(jnp.max(jnp.abs(ys[:, 6] - ys[0, 6]))) > 1.0
 
 
+@pytest.mark.slow
 def test_locked_wings_free_fall():
     """Gravity only, wings locked: the whole rigid system's centre of mass falls with -g."""
     q0 = jnp.array([0.0, 0.0, 1.0, 0.3, -0.2, 0.1, 0.4, -0.6])
@@ -114,6 +118,7 @@ def test_locked_wings_free_fall():
     assert float(jnp.max(jnp.abs(sol.y[3:6, -1] - sol.y[3:6, 0]))) > 0.1  # it did tumble
 
 
+@pytest.mark.slow
 def test_symmetric_flapping_has_no_lateral_loads():
     """Mirror-symmetric wings on a body at rest: F_y, roll and yaw moments vanish."""
     bounds, pieces = subintervals(U_SYM)
@@ -224,12 +229,14 @@ def test_kinematics_differentiable_in_u():
     assert float(jnp.max(jnp.abs(J))) > 0
 
 
+@pytest.mark.slow
 def test_potential_energy_gradient_is_weight():
     q = jnp.array([0.1, 0.2, 0.3, 0.4, -0.5, 0.6, 0.3, -0.2])
     g = jax.grad(lambda a: potential_energy(P, a))(q)
     np.testing.assert_allclose(g[:3], [0.0, 0.0, P.weight], rtol=1e-14, atol=1e-18)
 
 
+@pytest.mark.slow
 def test_poses_and_element_geometry_match_an_independent_formula():
     """body_poses and segment_geometry (the two wings vmapped, the rotation written out) against scipy's
     ZYX Euler rotation and the wing frames R Rz(-phi_L), R Rz(phi_R) in numpy; the generalised aerodynamic

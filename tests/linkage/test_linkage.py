@@ -142,6 +142,7 @@ def test_wing_kinematics_for_a_motor_profile():
     assert float(jnp.max(jnp.abs(pdd - fd2))) < 1e-3 * float(jnp.max(jnp.abs(pdd)))
 
 
+@pytest.mark.slow
 def test_inverse_kinematics_forward_roundtrip():
     lk = L.make_linkage(1.0, 5.9, 1.3755, 6.0, 1.5)
     st = L.stroke(lk)
@@ -246,7 +247,7 @@ def _small_config(tmp_path):
     return p
 
 
-@pytest.mark.slow
+@pytest.mark.cli
 def test_study_optimum_baseline_checks_and_cli(tmp_path, capsys):
     """One small linkage study (the programs compile once for the API run and the CLI runs):
 

@@ -17,6 +17,8 @@ from flapjax import plotting  # noqa: E402
 from flapjax import vehicle as vh  # noqa: E402
 from flapjax.cli import main  # noqa: E402
 
+pytestmark = pytest.mark.xdist_group("mujoco_hover")  # its module fixture is built once, on one worker
+
 STEPS = 160  # flapjax's Tsit5 steps per wingbeat (the shipped config's)
 CHEAP = "[aero]\nn_segments = 4\n[waveform]\nsteps = 160\nsettle = 20\n"
 
@@ -32,7 +34,7 @@ def cycle(tmp_path_factory):
     return cfg, p, lc
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_hover_wingbeat_in_mujoco(cycle):
     """One wingbeat in MuJoCo (RK4, T / 2000) from the limit cycle's state under its waveform ends within
     1e-4 (scaled: wing length, 1 rad, / T) of its start, and the mean aerodynamic force (RK4-stage
@@ -50,7 +52,7 @@ def test_hover_wingbeat_in_mujoco(cycle):
     assert ferr < 1e-4
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_closed_loop_recovery_in_mujoco(cycle):
     """The per-wingbeat LQR (identity weights on the scaled system: the designed weights' optimisation is
     the vehicle tests'; the law is the same) recovers the 5 deg nose-down pitch in MuJoCo (RK4, T / 500)
@@ -79,7 +81,7 @@ def test_closed_loop_recovery_in_mujoco(cycle):
     assert diff < 1e-4
 
 
-@pytest.mark.slow
+@pytest.mark.cli
 def test_mujoco_command(cycle, tmp_path, monkeypatch):
     """`flapjax mujoco CONFIG --hover DIR` (the hover of a finished run's summary.json): writes the summary
     with its agreement figures, the trajectory, the exported model and the comparison figure (house

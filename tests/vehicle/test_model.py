@@ -73,7 +73,7 @@ def test_clamped_lumped_reduces_to_eq11():
 # --------------------------------------------------------------------------- ideal drive = hover
 
 
-@pytest.mark.parametrize("kind", ["direct", "fourbar"])
+@pytest.mark.parametrize("kind", ["direct", pytest.param("fourbar", marks=pytest.mark.slow)])
 def test_ideal_drive_reduces_to_hover(kind):
     """Drive coordinates placed on hover's split-cycle kinematics (smoothed pitch, so beta_dot != 0)
     and the motor voltages set so that the drive delivers exactly hover's wing torques (plus the
@@ -130,6 +130,7 @@ def test_ideal_drive_reduces_to_hover(kind):
 # --------------------------------------------------------------------------- Lagrangian, four-bar
 
 
+@pytest.mark.slow
 def test_lagrangian_pullback_equals_autodiff_of_vehicle_energy():
     """M and h from the pulled-back hover terms equal autodiff of the vehicle's own T and V
     (four-bar drive, so phi'' != 0): M = d2T/dqd2, h = d/dt dT/dqd - dT/dq + dV/dq."""
@@ -218,6 +219,7 @@ def test_multi_level_waveform():
         vh.VehicleParams(waveform="levels", level_count=3)
 
 
+@pytest.mark.slow
 def test_multi_level_map_reduces_to_two_levels():
     """The four-bar's Poincare map with 8 levels at V_d, ..., V_u equals the 2-level one, and by the chain
     rule the 2-level map's derivative in V_d (central differences) is the sum of dP/dV_d1..d4 (8 levels,
@@ -247,6 +249,7 @@ def test_multi_level_map_reduces_to_two_levels():
     assert np.min(np.linalg.norm(B8[:, [j for j in range(18) if j % 9 != 8]], axis=0)) > 1e-6
 
 
+@pytest.mark.slow
 def test_period_input_jacobian_and_closed_loop():
     """lqr.period_input: dP/dT of vehicle_jacobians equals a central difference of the map in T; a gain row on
     the period sets T_k = T - K_T (y - y*) (clipped to period_change_max), and the first beat is the map at that
@@ -328,6 +331,7 @@ def test_gradient_of_electrical_power_matches_central_differences():
     assert np.all(np.abs(np.asarray(g)) > 1e-3 * P0)  # each parameter matters
 
 
+@pytest.mark.slow
 def test_vehicle_map_does_not_retrace():
     """A second call with new values (parameters, state, inputs, period; weakly typed Python
     numbers) reuses the traced program of the first."""
@@ -369,6 +373,7 @@ def test_scale_design_multiplies_spring_gear_and_span_only():
     assert all(bool(jnp.all(a == b)) for a, b in zip(jax.tree.leaves(same), jax.tree.leaves(FREE)))
 
 
+@pytest.mark.slow
 def test_stroke_and_current_are_evaluates():
     """stroke_and_current (what the co-design samples) equals evaluate's phi and current, direct drive and
     four-bar, with and without inductance."""

@@ -1,8 +1,11 @@
-"""Vehicle (issue 13, phase 2): the hovering limit cycle, its Floquet multipliers, the full-state LQR,
-the config kind and the CLI. Cheap settings (coarse blade elements, few steps) keep the file fast."""
+"""The vehicle's hovering limit cycle, its Floquet multipliers, the full-state LQR, the co-design's hover
+chain on it, the config kind and the CLI. A small model (2 blade elements, 40 steps per period) keeps the
+file fast: every check here holds at any resolution (periodicity, force and power balances, Floquet
+multipliers against central differences of the map, derivatives against central differences)."""
 
 import json
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -12,16 +15,19 @@ from flapjax import hover
 from flapjax import vehicle as vh
 from flapjax.cli import main
 
-STEPS = 100  # Tsit5 steps per period: enough for the checks here (the shipped configs use 160)
+pytestmark = pytest.mark.xdist_group("vehicle_cycle")  # its module fixture is built once, on one worker
+
+STEPS = 40  # Tsit5 steps per period (the shipped configs use 160)
+CHEAP = f"[aero]\nn_segments = 2\n[waveform]\nsteps = {STEPS}\nsettle = 10\n"
 
 
 @pytest.fixture(scope="module")
 def direct():
-    """A cheap direct-drive vehicle (4 blade elements) and its limit cycle at 18 Hz."""
-    body = hover.HoverParams(n_segments=4)
+    """A small direct-drive vehicle (2 blade elements) and its limit cycle at 18 Hz."""
+    body = hover.HoverParams(n_segments=2)
     p = vh.VehicleParams(body=body, drive=vh.Drive(spring_N_m_rad=5.83e-3))
-    lc = vh.find_vehicle_limit_cycle(p, jnp.array([6.0, 0.0, 0.5] * 2), 1 / 18.0, steps=STEPS, settle=20,
-                                     voltage_max=8.0, samples=50)
+    lc = vh.find_vehicle_limit_cycle(p, jnp.array([6.0, 0.0, 0.5] * 2), 1 / 18.0, steps=STEPS, settle=10,
+                                     voltage_max=8.0, samples=16)
     return p, lc
 
 
@@ -46,8 +52,7 @@ def test_limit_cycle_periodic_and_weight(direct, tmp_path):
     assert 4.0 < lc.u_star[0] < 8.0 and 50.0 < lc.stroke_amplitude_deg[0] < 85.0
 
     cfg = tmp_path / "cheap.toml"
-    cfg.write_text("[aero]\nn_segments = 4\n[waveform]\nsteps = 100\nsettle = 20\n"
-                   "[lqr]\ndesign = false\n[recovery]\nwingbeats = 12\n[output]\nsamples = 50\n")
+    cfg.write_text(CHEAP + "[lqr]\ndesign = false\n[recovery]\nwingbeats = 12\n[output]\nsamples = 16\n")
     out = tmp_path / "out"
     assert main(["vehicle", str(cfg), "--out", str(out), "--no-plots", "--allow-failures"]) == 0
     s = json.loads((out / "summary.json").read_text())
@@ -62,7 +67,7 @@ def test_limit_cycle_periodic_and_weight(direct, tmp_path):
         assert {"wingbeats_to_1pct", "max_period_change", "status"} <= set(r_)
 
     # a voltage limit below the hover waveform's peak gives CANNOT_HOVER with the voltage needed
-    lc2 = vh.find_vehicle_limit_cycle(p, lc.u_star, lc.period_s, steps=STEPS, settle=20, voltage_max=5.0, samples=50)
+    lc2 = vh.find_vehicle_limit_cycle(p, lc.u_star, lc.period_s, steps=STEPS, settle=10, voltage_max=5.0, samples=16)
     assert lc2.status == flapjax.status.Status.CANNOT_HOVER
     assert lc2.voltage_needed_V == pytest.approx(lc.voltage_needed_V, rel=1e-8) and lc2.voltage_needed_V > 5.0
 
@@ -94,7 +99,7 @@ def test_floquet_neutral_monodromy_and_closed_loop(direct):
     assert L["stabilizability"]["stabilizable"]
     assert np.max(np.abs(np.linalg.eigvals(fl["A"] - fl["B"] @ L["K"]))) < 1.0
 
-    # here rather than in a test of its own: the module's fixture is built once per xdist worker (48 s)
+    # here rather than in a test of its own: the module's fixture is built once per xdist worker
     _check_plain_newton_at_a_design_box_corner(direct)
 
 
@@ -125,6 +130,43 @@ def _check_plain_newton_at_a_design_box_corner(direct):
     assert float(r_pl) <= 1e-9 and float(r_ls) <= 1e-9
     assert 2 <= int(n_pl) <= 12  # a genuine re-solve, not the start
     np.testing.assert_allclose(np.asarray(z_pl), np.asarray(z_ls), atol=1e-9)
+
+
+@pytest.mark.slow
+def test_codesign_chain_power_and_derivatives(direct):
+    """The vehicle co-design's hover chain (:mod:`flapjax.design.vehicle`): it solves each design's cycle by
+    Newton on the host over one compiled wingbeat and hands back the implicit-function-theorem derivative
+    through a ``jax.custom_jvp`` (with a second program for the derivatives of the Jacobians A, B). Its power
+    at the base design equals the periodic-orbit core's solve of the same cycle (optimistix Newton, an
+    independent solver of the same equations); its derivatives of the power, the stroke samples and A, B in
+    the spring stiffness and the gear ratio equal central differences of re-solved chain values."""
+    from flapjax.design import vehicle_design_problem
+    from flapjax.design.vehicle._chain import _hover_chain
+
+    p, lc = direct
+    limits = {"spectral_radius": 0.95, "stroke": 1.4, "voltage": 8.0, "current": 1.0}
+    prob = vehicle_design_problem(p, (lc.y_star, lc.u_star, lc.period_s), steps=STEPS, samples=16, limits=limits,
+                                  variables={"spring.stiffness": (3e-3, 9e-3), "gear.ratio": (6.0, 14.0)})
+    xp0 = jnp.asarray([float(p.drive.spring_N_m_rad[0]), float(p.drive.gear.ratio[0])])
+    fixed = prob.fixed()
+    chain = lambda xp: _hover_chain(prob.setup, xp, fixed)  # noqa: E731
+
+    out = chain(xp0)
+    assert int(out["status"]) == 0
+    assert float(out["power"]) == pytest.approx(float(np.sum(lc.power["electrical"])), rel=1e-9)
+
+    J = jax.jacfwd(chain)(xp0)
+    for j in range(2):
+        h = 1e-4 * float(xp0[j])
+        lo, hi = [float(v) for v in xp0], [float(v) for v in xp0]
+        lo[j] -= h
+        hi[j] += h
+        o_hi, o_lo = chain(jnp.asarray(hi)), chain(jnp.asarray(lo))
+        assert int(o_hi["status"]) == 0 and int(o_lo["status"]) == 0
+        for key in ("power", "A", "B", "phi"):
+            fd = (np.asarray(o_hi[key]) - np.asarray(o_lo[key])) / (2 * h)
+            scale = max(np.max(np.abs(fd)), 1e-12)
+            np.testing.assert_allclose(np.asarray(J[key][..., j]), fd, atol=1e-5 * scale, err_msg=key)
 
 
 def test_config_error_one_line(tmp_path, capsys):
