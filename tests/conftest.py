@@ -16,7 +16,7 @@ jax.config.update("jax_enable_x64", True)
 jax.config.update("jax_numpy_dtype_promotion", "strict")
 
 # Tests never use the per-user cache (~/.cache/flapjax). The two pytest-xdist workers of one run
-# share flapjax's program store (a new folder per run), so a program that both need (work stealing
+# share flapjax's program store (a new folder per run), so a program that both need (the scheduler
 # splits a file's tests) is traced once; a run without xdist has no cache. They do not share XLA's
 # executables: serialising an executable for JAX's persistent cache aborted a worker now and then
 # (``put_executable_and_time``, in a long run of the suite at -O0; not reproduced alone).
@@ -57,7 +57,6 @@ def pytest_collection_modifyitems(config, items):
     if out:
         config.hook.pytest_deselected(items=out)
         items[:] = keep
-        config._flapjax_lanes_left = len(out)
 
 
 def pytest_report_header(config):
