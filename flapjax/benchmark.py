@@ -48,13 +48,8 @@ def _measure(fn, repeat: int) -> dict:
         jax.block_until_ready(fn())
         cold = time.perf_counter() - t
     s = summarize(log)
-    warm = []
-    for _ in range(max(int(repeat), 1)):
-        t = time.perf_counter()
-        jax.block_until_ready(fn())
-        warm.append(time.perf_counter() - t)
     return {"cold_s": cold, "trace_s": s["trace_s"], "compile_s": round(s["trace_s"] + s["compile_s"], 3),
-            "run_s": s["run_s"], "warm_s": float(np.median(warm)), "programs": s["programs"]}
+            "run_s": s["run_s"], "warm_s": _timeit(fn, max(int(repeat), 1)), "programs": s["programs"]}
 
 
 def _timeit(fn, repeat=3):
