@@ -63,7 +63,14 @@ class SolverOptions(eqx.Module):
             ``Evaluation.report`` if the polish does not verify.
         polish, polish_steps, polish_rounds: KKT Newton polish (``polish_steps``: Newton steps per
             active-set round; ``polish_backtracks``: halvings of a ``"central_damped"`` step, which first
-            shrinks to move no variable by more than ``polish_trust`` in box coordinates).
+            shrinks to move no variable by more than ``polish_trust`` in box coordinates); ``polish_active``:
+            the polish's first active-set guess takes each inequality constraint with a positive multiplier or
+            within this of its limit (normalised: ``c > -polish_active``), and each bound within
+            ``polish_bound_active`` (box coordinates) that a diagonally scaled gradient step reaches (as well as
+            those within 1e-4 with an outward gradient); ``polish_multipliers``: where each round of the damped
+            polish starts its multipliers: ``"given"`` (the AL's, or the previous round's) or ``"least_squares"``
+            (:func:`least_squares_multipliers` at the round's start: for an AL that ends with a guessed-active
+            constraint at a zero multiplier, whose curvature the held Hessian would otherwise leave out).
         polish_hessian: ``"autodiff"`` (Newton, Jacobian by forward over reverse every step),
             ``"central"`` (chord Newton on a Jacobian by central differences of the exact first
             derivatives, step ``polish_step`` in box coordinates; for models without curvature) or
@@ -104,6 +111,9 @@ class SolverOptions(eqx.Module):
     polish_steps: int = eqx.field(static=True, default=10)
     polish_backtracks: int = eqx.field(static=True, default=4)
     polish_trust: float = eqx.field(static=True, default=0.1)
+    polish_active: float = eqx.field(static=True, default=5e-2)
+    polish_bound_active: float = eqx.field(static=True, default=1e-2)
+    polish_multipliers: str = eqx.field(static=True, default="given")
     polish_rounds: int = eqx.field(static=True, default=4)
     polish_hessian: str = eqx.field(static=True, default="autodiff")
     polish_step: float = eqx.field(static=True, default=1e-4)
@@ -115,6 +125,7 @@ class SolverOptions(eqx.Module):
     def __check_init__(self):
         check_choice("SolverOptions", "inner_solver", self.inner_solver, ("adam", "lbfgs"))
         check_choice("SolverOptions", "polish_hessian", self.polish_hessian, ("autodiff", "central", "central_damped"))
+        check_choice("SolverOptions", "polish_multipliers", self.polish_multipliers, ("given", "least_squares"))
 
 
 def scaled(problem: AbstractProblem, u, scale):
@@ -318,10 +329,13 @@ def _kkt_residual(z, problem, scale, at_lo, at_hi, active):
     return _kkt_parts(z, problem, scale, at_lo, at_hi, active)[0]
 
 
-def _active_set(problem, u, mult, scale, H=None):
-    """Generous first guess of the active set at the AL point (pruned by the rounds).
+def _active_set(problem, u, mult, scale, H=None, margin=5e-2, bound_margin=1e-2):
+    """Generous first guess of the active set at the AL point (pruned by the rounds): the equality constraints,
+    each inequality constraint with a positive multiplier or within ``margin`` of its limit (``c > -margin``,
+    ``SolverOptions.polish_active``), and the bounds below.
 
-    With a Hessian ``H`` (the chord polish), a bound within 1e-2 is also guessed active where
+    With a Hessian ``H`` (the chord polish), a bound within ``bound_margin`` (``SolverOptions.polish_bound_active``)
+    is also guessed active where
     the diagonally scaled gradient step ``u - g / H_jj`` (to the bound where ``H_jj <= 0``)
     reaches it: the projected-gradient identification of L-BFGS-B's Cauchy point (Byrd et al.
     1995), for AL points that stop short of a bound (the sine transform slows the approach).
@@ -329,12 +343,12 @@ def _active_set(problem, u, mult, scale, H=None):
     gl, c, _ = _first_order(problem, u, mult, scale)
     at_lo = (u <= 1e-4) & (gl > 0)
     at_hi = (u >= 1 - 1e-4) & (gl < 0)
-    if H is not None:  # within 1e-2 of the bound (an epsilon-active set, Bertsekas 1982)
+    if H is not None:  # within bound_margin of the bound (an epsilon-active set, Bertsekas 1982)
         d = jnp.diag(H)
         uc = u - jnp.where(d > 0, gl / jnp.where(d > 0, d, 1.0), 2.0 * jnp.sign(gl))
-        at_lo |= (uc <= 0) & (gl > 0) & (u <= 1e-2)
-        at_hi |= (uc >= 1) & (gl < 0) & (u >= 1 - 1e-2)
-    active = _is_eq(problem) | (mult > 0) | (c > -5e-2)
+        at_lo |= (uc <= 0) & (gl > 0) & (u <= bound_margin)
+        at_hi |= (uc >= 1) & (gl < 0) & (u >= 1 - bound_margin)
+    active = _is_eq(problem) | (mult > 0) | (c > -margin)
     return at_lo, at_hi, active
 
 
@@ -462,6 +476,17 @@ def _damped_system(u, mult, y, G, T, sets):
     return r, _kkt_matrix((0.5 * (H + H.T), Jc), sets), gl
 
 
+def least_squares_multipliers(G, sets):
+    """The multipliers of the active constraints that minimise ``|∇f + Jcᵀ μ|`` on the rows of the variables off
+    their bounds (the first-order estimate, Nocedal & Wright Sec. 18.3), from ``G = (∇f, Jc)`` [1 + nc, n]: the
+    minimum-norm solution of the normal equations (:func:`kkt_step`); 0 for the inactive ones."""
+    at_lo, at_hi, active = sets
+    free = ~(at_lo | at_hi)
+    A = jnp.where(free[:, None] & active[None, :], G[1:].T, 0.0)  # [n, nc]
+    b = -jnp.where(free, G[0], 0.0)
+    return jnp.where(active, kkt_step(A.T @ A, A.T @ b), 0.0)
+
+
 def polish_damped(problem: AbstractProblem, u, mult, scale, sets, steps: int, T, opts, rnd=0):
     """Globalised Newton on the KKT equations with a fixed active set ``sets`` (``polish_hessian="central_damped"``).
 
@@ -480,24 +505,28 @@ def polish_damped(problem: AbstractProblem, u, mult, scale, sets, steps: int, T,
     far off, or the residual at the derivatives' noise floor).
 
     Returns:
-        ``(u, multipliers, residual = max |r|, (∇_u L, c, evaluation), evaluations, G, T)`` (``G``: the first
-        derivatives at ``u``; ``T``: the updated Hessians).
+        ``(u, multipliers, residual = max |r|, (∇_u L, c, evaluation), evaluations, G, T, u_newton)`` (``G``: the
+        first derivatives at ``u``; ``T``: the updated Hessians; ``u_newton``: the last step's full Newton point,
+        before the trust cap and the backtracking: :func:`refine`'s segment; ``u`` where no step was taken).
     """
     n = problem.n
     y0, G0, ev0 = _first_derivatives(problem, u, scale)
     m0 = jnp.where(sets[2], mult, 0.0)
+    if opts.polish_multipliers == "least_squares":  # the first-order estimate at u (Nocedal & Wright Sec. 18.3)
+        m0 = least_squares_multipliers(G0, sets)
     r0, _, gl0 = _damped_system(u, m0, y0, G0, T, sets)
     bad0 = ~jnp.all(jnp.isfinite(r0)) | (ev0.status != Status.OK)
     r0 = jnp.where(bad0, jnp.inf, r0)
 
     def cond(c):
-        u, m, y, G, ev, r, T, k, evals, stalled = c
+        u, m, y, G, ev, r, T, k, evals, stalled, _ = c
         return (k < steps) & (jnp.max(jnp.abs(r)) > opts.kkt_tol) & ~stalled
 
     def body(c):
-        u, m, y, G, ev, r, T, k, evals, stalled = c
+        u, m, y, G, ev, r, T, k, evals, stalled, _ = c
         _, J, _ = _damped_system(u, m, y, G, T, sets)
         dz = kkt_step(J, r)
+        u_newton = jnp.where(jnp.all(jnp.isfinite(dz)), u - dz[:n], u)
         nr = jnp.linalg.norm(r)
 
         def trial(t):
@@ -531,12 +560,12 @@ def polish_damped(problem: AbstractProblem, u, mult, scale, sets, steps: int, T,
         res = jnp.max(jnp.abs(new[-1]))
         _report(opts, "KKT polish round", rnd + 1, opts.polish_rounds, k + 1, steps, evals + j, merit=res,
                 merit_name="KKT residual")
-        return (*new, T, k + 1, evals + j, ~acc)
+        return (*new, T, k + 1, evals + j, ~acc, u_newton)
 
-    init = (u, m0, y0, G0, ev0, r0, T, jnp.asarray(0), jnp.asarray(1, jnp.int32), bad0)
-    u, m, y, G, ev, r, T, _, evals, _ = jax.lax.while_loop(cond, body, init)
+    init = (u, m0, y0, G0, ev0, r0, T, jnp.asarray(0), jnp.asarray(1, jnp.int32), bad0, u)
+    u, m, y, G, ev, r, T, _, evals, _, u_newton = jax.lax.while_loop(cond, body, init)
     _, _, gl = _damped_system(u, m, y, G, T, sets)
-    return u, m, jnp.max(jnp.abs(r)), (gl, y[1:], ev), evals, G, T
+    return u, m, jnp.max(jnp.abs(r)), (gl, y[1:], ev), evals, G, T, u_newton
 
 
 def _verify(problem, u, mult, sets, res, opts, parts):
@@ -554,7 +583,9 @@ def refine(problem, u_al, mult_al, scale, opts: SolverOptions, blocks=None, hess
 
     A round that does not verify releases inequality constraints with a negative
     multiplier and bounds with a multiplier of the wrong sign, and adds those that the
-    segment AL point -> Newton point violates first (a primal active-set step); the next round
+    segment AL point -> Newton point violates first (a primal active-set step; for the damped polish the
+    Newton point is the last step's full one, the segment cut where it leaves the box, and where no
+    inactive constraint blocks it first the bounds it is cut at are added); the next round
     starts from the AL point again, or, where the active set stays the same, goes on from where
     the round ended. ``blocks``: the fixed Jacobian blocks of a chord polish (:func:`polish`);
     ``hessians``: the held Hessians of a damped polish (:func:`polish_damped`,
@@ -572,7 +603,8 @@ def refine(problem, u_al, mult_al, scale, opts: SolverOptions, blocks=None, hess
     H0 = None if blocks is None else blocks[0]
     if hessians is not None:
         H0 = hessians[0] + jnp.tensordot(mult_al, hessians[1:], axes=1)
-    sets0 = _active_set(problem, u_al, mult_al, scale, H0)  # one evaluation
+    sets0 = _active_set(problem, u_al, mult_al, scale, H0, opts.polish_active,
+                        opts.polish_bound_active)  # one evaluation
     eq = _is_eq(problem)
     segment = 16 if H0 is None else 4  # points of the segment AL point -> Newton point (model evaluations)
     # model evaluations of a chord round (steps, the residual, the segment) or an autodiff one (a Jacobian of n + nc
@@ -582,23 +614,42 @@ def refine(problem, u_al, mult_al, scale, opts: SolverOptions, blocks=None, hess
 
     def rnd(carry):
         sets, best, done, k, evals, last, (u_s, m_s), T = carry
+        at_lo, at_hi, active = sets
         if hessians is not None:
-            u_p, m_p, res, parts, e, G, T = polish_damped(problem, u_s, m_s, scale, sets, opts.polish_steps, T, opts, k)
+            u_p, m_p, res, parts, e, G, T, u_n = polish_damped(problem, u_s, m_s, scale, sets, opts.polish_steps, T,
+                                                               opts, k)
             e = e + segment
+            # the segment to the last full Newton point (the damped steps, trust-capped and backtracked, seldom leave
+            # the box), cut where it leaves the box: a primal active-set step (Nocedal & Wright Sec. 16.5), whose
+            # blocking bound is added unless an inactive constraint blocks first
+            d = u_n - u_al
+            t_out = jnp.where(d > 1e-9, (1.0 - u_al) / jnp.where(d > 1e-9, d, 1.0),
+                              jnp.where(d < -1e-9, -u_al / jnp.where(d < -1e-9, d, 1.0), jnp.inf))
+            t_cut = jnp.clip(jnp.min(t_out, initial=jnp.inf), 0.0, 1.0)
+            u_end = jnp.where(jnp.all(jnp.isfinite(u_n)), u_al + t_cut * d, u_p)
         else:
             u_p, m_p, res, parts = _polish(problem, u_s, m_s, scale, sets, opts.polish_steps, blocks)
             e, G = jnp.asarray(per_round, jnp.int32), jnp.zeros((1 + nc, n))
+            u_end = u_p
         ok = _verify(problem, u_p, m_p, sets, res, opts, parts) & jnp.all(jnp.isfinite(u_p))
-        at_lo, at_hi, active = sets
         gl = parts[0]
         ts = jnp.linspace(0.0, 1.0, segment + 1)[1:]
-        U = u_al[None] + ts[:, None] * (u_p - u_al)[None]
+        U = u_al[None] + ts[:, None] * (u_end - u_al)[None]
         C = jax.vmap(lambda uu: scaled(problem, uu, scale)[1])(U)
-        bad = jnp.any(jnp.where(eq, False, C > opts.feasibility_tol), axis=1) | jnp.any((U < 0) | (U > 1), axis=1)
+        viol = C > opts.feasibility_tol
+        if hessians is not None:  # the active constraints are the round's equations: a chord may cross them
+            viol &= ~active[None]
+        out = 1e-12 if hessians is not None else 0.0  # (the damped segment: rounding at a bound is inside)
+        bad = jnp.any(jnp.where(eq, False, viol), axis=1) | jnp.any((U < -out) | (U > 1 + out), axis=1)
         bad |= ~jnp.all(jnp.isfinite(C), axis=1)
         ub, cb = U[jnp.argmax(bad)], C[jnp.argmax(bad)]
-        new = ((at_lo & (gl >= 0)) | (ub < 0), (at_hi & (gl <= 0)) | (ub > 1),
-               eq | (active & (m_p >= 0)) | (cb > opts.feasibility_tol))
+        grow = cb > opts.feasibility_tol
+        if hessians is not None:  # no point blocked: the bounds the cut reaches (moved to)
+            hit = (t_out <= t_cut) & (t_cut < 1.0)
+            ub = jnp.where(jnp.any(bad), ub, jnp.where(hit & (d < 0), -1.0, jnp.where(hit & (d > 0), 2.0, u_end)))
+            grow &= ~active
+        new = ((at_lo & (gl >= 0)) | (ub < -out), (at_hi & (gl <= 0)) | (ub > 1 + out),
+               eq | (active & (m_p >= 0)) | grow)
         take = ok & ~done
         best = jax.tree.map(lambda b, c: jnp.where(take, c, b), best, (u_p, m_p, res, *sets, G, T))
         same = jnp.all(jnp.stack([jnp.all(a == b) for a, b in zip(sets, new)]))
