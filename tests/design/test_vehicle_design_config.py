@@ -155,7 +155,9 @@ def test_sweep_chunk_key_ignores_only_the_solver_keys():
         return sweep_key(v)
 
     for key, value in [("check_parameters", "all"), ("polish", True), ("starts", 4), ("random_starts", 8),
-                       ("derivative_free_evaluations", 0), ("kkt_tol", 1e-6), ("polish_hessian", "central_damped")]:
+                       ("derivative_free_evaluations", 0), ("kkt_tol", 1e-6), ("polish_hessian", "central_damped"),
+                       ("weight_redesigns", 1), ("polish_active", 2e-2), ("polish_bound_active", 5e-2),
+                       ("polish_multipliers", "least_squares")]:
         assert changed("design", key, value) == k0, key
     assert changed("sweep", "co_design", True) == k0
     assert changed("output", "samples", 50) == k0

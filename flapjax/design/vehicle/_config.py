@@ -50,8 +50,26 @@ VEHICLE_DESIGN_SCHEMA = {
                                 "search on the KKT residual)"),
     "polish_steps": Field(int, 12, min=1, max=200, doc="Newton steps per active-set round of the polish"),
     "kkt_tol": Field(float, 1e-9, positive=True, doc="KKT residual the polish must reach to verify (scaled units)"),
+    "polish_active": Field(float, 5e-2, positive=True, max=1.0,
+                           doc="the polish's first active-set guess: each constraint with a positive multiplier or "
+                               "within this of its limit (normalised)"),
+    "polish_multipliers": Field(str, "given", choices=("given", "least_squares"),
+                                doc="central_damped: each polish round starts from the given multipliers (the AL's) or "
+                                    "from the least-squares estimate at its start (for a guessed-active constraint the "
+                                    "AL left at a zero multiplier, whose curvature the held Hessian would leave out)"),
+    "polish_bound_active": Field(float, 1e-2, positive=True, max=0.5,
+                                 doc="the polish's first active-set guess also takes each bound within this (box "
+                                     "coordinates) that a diagonally scaled gradient step reaches"),
     "log_weight_bound": Field(float, 3.0, positive=True, doc="box |log w| <= this for the LQR weight groups"),
     "weights": Field(bool, True, doc="the LQR weight groups are variables (false: identity weights)"),
+    "weight_redesigns": Field(int, 0, min=0, max=10,
+                              doc="after the augmented Lagrangian, re-design the LQR weight groups at its optimum's "
+                                  "physical design (the smooth spectral radius minimised over the weight box with the "
+                                  "per-wingbeat map held: the LQR alone, multi-start L-BFGS-B) and solve again from "
+                                  "there, this many times (fewer where a re-design no longer lowers the radius); with "
+                                  "the polish, once more before it (its start). The power does not depend on the "
+                                  "weights, so the AL leaves them near their start (flapjax.design.vehicle._redesign); "
+                                  "needs weights = true"),
     "variables": {
         "spring_stiffness": Field(list, [4.5e-3, 7.5e-3], unit="N*m/rad", positive=True, allow_empty=True, doc="K_s bounds"),
         "gear_ratio": Field(list, [8.0, 13.0], positive=True, allow_empty=True, doc="N_g bounds"),
@@ -160,6 +178,9 @@ def _check(values, file):
             if not values["design"]["variables"].get(key):
                 raise ConfigError(file, f"sweep.{table}.{key}", f"give [design.variables] {key} bounds to sweep it "
                                   "(they set the sweep's box coordinates)")
+    if values["design"]["weight_redesigns"] and not values["design"]["weights"]:
+        raise ConfigError(file, "design.weight_redesigns", "re-designs the LQR weight groups, which are variables only "
+                          "with weights = true; use 0")
 
 
 def _prepare(defaults, user, file):

@@ -209,15 +209,22 @@ class VehicleDesignProblem(AbstractProblem):
             w = w.at[groups.index(name)].set(x[k + j])
         return w
 
+    def lqr_radius(self, x, A, B):
+        """The closed loop's smooth spectral radius at the LQR weights of ``x`` on the scaled per-wingbeat map
+        ``(A, B)``, and as aux ``(exact radius, DARE status)`` (:func:`flapjax.control.lqr_objective`, sharpness
+        :attr:`rho_sharpness`): the ``spectral_radius`` constraint's value times its limit. The physical entries
+        of ``x`` do not enter (they act through A and B): :func:`redesign_weights` holds A and B."""
+        from ...control._weights import lqr_objective
+
+        return lqr_objective(expand_weights(self._weights(x), B.shape[1], self.setup.n), A, B, self.rho_sharpness)
+
     def outputs(self, x):
         """Every quantity at design ``x``: the hover chain's dict plus the exact and smooth constraint values."""
-        from ...control._weights import lqr_objective
         from ...vehicle import peak_voltage
 
         k = len(self.setup.physical)
         ph = _hover_chain(self.setup, x[:k], self.fixed())
-        rho_s, (rho, lqr_st) = lqr_objective(expand_weights(self._weights(x), ph["B"].shape[1], self.setup.n), ph["A"], ph["B"],
-                                         self.rho_sharpness)
+        rho_s, (rho, lqr_st) = self.lqr_radius(x, ph["A"], ph["B"])
         lim = self.limits
         vpk = peak_voltage(self.setup.base.value, ph["u"])
         ks = self.peak_sharpness

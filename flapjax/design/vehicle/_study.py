@@ -68,7 +68,57 @@ def _polish_options(s):
     # gradient evaluations for the blocks, then polish_steps + 5 per active-set round (central), or one per step
     # and backtrack and 4 per round (central_damped)
     return opt.SolverOptions(polish=True, polish_hessian=str(s["polish_hessian"]), polish_steps=int(s["polish_steps"]),
-                             polish_rounds=3, kkt_tol=float(s["kkt_tol"]), progress=True)
+                             polish_rounds=3, kkt_tol=float(s["kkt_tol"]), polish_active=float(s["polish_active"]),
+                             polish_bound_active=float(s["polish_bound_active"]),
+                             polish_multipliers=str(s["polish_multipliers"]), progress=True)
+
+
+def _redesign_and_solve(problem, res, s):
+    """``[design] weight_redesigns = N``: N times, the LQR weight groups re-designed at the AL optimum's physical
+    design (:func:`~flapjax.design.vehicle._redesign.redesign_weights`) and the AL solved again from there; then
+    (with the polish) once more at the last AL's optimum, the polish's start (:func:`_polish_start`). A re-design
+    that lowers the smooth radius by less than 1e-6 ends them. Returns ``(result, x_polish, reports)``: the last
+    AL's result (the evaluations, wall and compile times of all of them and the first one's initial objective),
+    the polish's start (``None``: the result's own) and one report per re-design (the radius before and after, and
+    the AL that followed it)."""
+    from ._redesign import redesign_weights
+
+    reports, x_polish = [], None
+    n = int(s["weight_redesigns"])
+    for j in range(n + 1 if (n and s["polish"]) else n):
+        x_w, rd = redesign_weights(problem, res.x, seed=int(s["seed"]) + j)
+        reports.append(rd)
+        if not rd["spectral_radius_smooth_after"] < rd["spectral_radius_smooth_before"] * (1.0 - 1e-6):
+            break
+        last = j == n
+        info(f"vehicle co-design: LQR weights re-designed at the optimum's physical design ({rd['starts']} starts, "
+             f"{rd['lqr_evaluations']} LQR evaluations, {rd['wall_s']:.1f} s): smooth spectral radius "
+             f"{rd['spectral_radius_smooth_before']:.4f} -> {rd['spectral_radius_smooth_after']:.4f}; "
+             + ("the polish starts there" if last else "solving again"))
+        res = dataclasses.replace(res, wall_s=res.wall_s + rd["wall_s"])
+        if last:
+            x_polish = x_w
+            break
+        nxt = opt.solve(problem, _options(s), x0=jnp.asarray(x_w), sensitivities=True)
+        rd["augmented_lagrangian"] = {"objective": nxt.objective, "evaluations": nxt.evaluations, "wall_s": nxt.wall_s}
+        res = dataclasses.replace(nxt, objective_initial=res.objective_initial,
+                                  evaluations=res.evaluations + nxt.evaluations, wall_s=res.wall_s + nxt.wall_s,
+                                  compile_s=res.compile_s + nxt.compile_s)
+    return res, x_polish, reports
+
+
+def _polish_start(problem, res, x_w, s):
+    """The AL result ``res`` moved to ``x_w`` (its physical design with re-designed LQR weights) for the polish: the
+    spectral radius's AL multiplier, which belonged to the AL's weights, is reset where the re-design took the radius
+    out of the polish's active margin (``polish_active``)."""
+    x_w = np.asarray(x_w, np.float64)
+    u_w = np.asarray(problem.to_u(jnp.asarray(x_w)))
+    mult = np.asarray(res.multipliers, np.float64).copy()
+    c = float(np.asarray(problem.evaluate(jnp.asarray(x_w)).inequality)[0])
+    if c < -float(s["polish_active"]):
+        mult[list(problem.inequality_names).index("spectral_radius")] = 0.0
+    return dataclasses.replace(res, u=u_w, x=x_w, design={v: float(x_w[j]) for j, v in enumerate(problem.variables)},
+                               multipliers=mult)
 
 
 def _resonant_spring(p, f_hz):
@@ -227,7 +277,8 @@ def _sweep_study(cfg, problem, seq, sweep, limits, f0, steps, s, wall) -> Study:
 
 
 _SOLVER_ONLY = ("starts", "seed", "start_spread", "outer", "inner", "random_starts", "derivative_free_evaluations",
-                "check_sensitivities", "check_parameters", "polish", "polish_hessian", "polish_steps", "kkt_tol")
+                "check_sensitivities", "check_parameters", "polish", "polish_hessian", "polish_steps", "kkt_tol",
+                "weight_redesigns", "polish_active", "polish_bound_active", "polish_multipliers")
 """``[design]`` keys that only steer the co-design's solver and checks: a vehicle sweep's designs do not depend on them."""
 
 
@@ -355,13 +406,22 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
 
     # ---- co-design
     res = opt.solve(problem, _options(s), x0=jnp.asarray(x_seq), sensitivities=True)
+    res, x_polish, redesigns = _redesign_and_solve(problem, res, s)
     if s["polish"]:
         al = {"objective": res.objective, "design": res.design, "evaluations": res.evaluations, "wall_s": res.wall_s}
         # the chord Newton from zero multipliers: its blocks then hold the power's curvature, not the differenced
         # curvature of the sharp smooth maxima (stroke, current), which misled it from the AL multipliers; the damped
         # Newton weights each constraint's Hessian by the current multipliers, from the AL's
-        res = opt.polish_result(problem, res, _polish_options(s), zero_multipliers=s["polish_hessian"] == "central")
+        start = res if x_polish is None else _polish_start(problem, res, x_polish, s)
+        pol = opt.polish_result(problem, start, _polish_options(s), zero_multipliers=s["polish_hessian"] == "central")
+        if not pol.verified and start is not res:  # unverified: the AL's own result (its weights), with the note
+            pol = dataclasses.replace(res, status=pol.status, verified=False, evaluations=pol.evaluations,
+                                      wall_s=pol.wall_s, compile_s=pol.compile_s,
+                                      info={**res.info, "polish": pol.info["polish"]})
+        res = pol
         res.info["polish"]["augmented_lagrangian"] = al
+    if redesigns:  # (summary.json's optimum)
+        res.info["weight_redesigns"] = redesigns
     bar.update(1)
     x_opt = res.x
     o = _outputs_at(problem, jnp.asarray(x_opt))
