@@ -122,3 +122,45 @@ def test_hinged_chain_derivatives_in_the_hinge_and_r2_match_central_differences(
             fd = (np.asarray(o_hi[key]) - np.asarray(o_lo[key])) / (2 * h)
             scale = max(np.max(np.abs(fd)), 1e-12)
             np.testing.assert_allclose(np.asarray(J[key][..., j]), fd, atol=1e-5 * scale, err_msg=f"{key} {j}")
+
+
+def test_hinge_stiffness_design_is_the_shipped_hinged_vehicle():
+    """configs/vehicle_design_hinge_stiffness.toml chooses the stiffness of configs/vehicle_direct_hinge.toml: the
+    two shipped files must describe the same vehicle (hinge, plate, motor, wing), the stiffness alone free."""
+    from flapjax import config as C
+    from flapjax import design
+
+    f = "configs/vehicle_design_hinge_stiffness.toml"
+    assert C.detect_kind(C.load_toml(f), f, among=("design", "vehicle_design", "linkage", "control")) == "vehicle_design"
+    v = design.load_vehicle_design_config(f).values
+    shipped = C.load("vehicle", "configs/vehicle_direct_hinge.toml").values
+    for table in ("hinge", "wing_inertia", "motor", "wing", "body", "spring", "gear", "drive", "aero"):
+        a = {k: x for k, x in v[table].items() if not (table == "hinge" and k == "stiffness")}
+        b = {k: x for k, x in shipped[table].items() if not (table == "hinge" and k == "stiffness")}
+        assert a == b, table
+    dv = v["design"]["variables"]
+    assert [k for k, b in dv.items() if b] == ["hinge_stiffness"] and not v["design"]["weights"]
+    lo, hi = dv["hinge_stiffness"]
+    assert lo < shipped["hinge"]["stiffness"] < hi
+
+
+@pytest.mark.study
+def test_hinge_stiffness_codesign_ends_at_a_verified_interior_minimum(tmp_path):
+    """``flapjax design configs/vehicle_design_hinge_stiffness.toml`` end to end (6 min on 2 cores): a verified KKT
+    point with no constraint active, its sensitivities against central differences of the re-solved optimum, and,
+    independently of the polish, the re-solved hover power 2 % either side of the optimum stiffness is higher."""
+    import jax.numpy as jnp
+
+    from flapjax.design.vehicle import run_vehicle_design
+
+    study = run_vehicle_design("configs/vehicle_design_hinge_stiffness.toml", out=tmp_path)
+    s = study.summary
+    assert s["status"] == "ok" and s["verified"], s["cause"]
+    assert s["optimum"]["polish"]["kkt_residual"] <= 1e-9
+    assert not any(c.get("active") for c in s["constraints"].values())
+    assert s["sensitivity_check"]["max_rel_error"] <= 1e-4
+    k = s["design"]["hinge.stiffness"]
+    prob = study.data["problem"]
+    P = [float(prob.evaluate(jnp.asarray([k * f])).objective) for f in (0.98, 1.0, 1.02)]
+    assert P[1] == pytest.approx(s["objective"]["optimum"], rel=1e-9)
+    assert P[0] > P[1] < P[2], P
