@@ -9,7 +9,7 @@ import pytest
 
 import flapjax  # noqa: F401  (float64)
 from flapjax.optimize import SolverOptions
-from flapjax.optimize._solver import least_squares_multipliers
+from flapjax.optimize._kkt import least_squares_multipliers
 
 
 def test_least_squares_multipliers_fit_the_free_rows_of_the_active_constraints():
