@@ -15,6 +15,12 @@ the physical design of ``x``, with that design's scaled per-wingbeat map (A, B) 
 an eigenvalue problem per evaluation), no hover solve. Multi-start L-BFGS-B (scipy, bounds) from the current
 weights, identity weights and seeded uniform draws in the box; the best end is taken where it lowers the
 radius. The physical variables are untouched, so the power is too and a feasible design stays feasible.
+
+Why SciPy's L-BFGS-B: this is a smooth problem in six to seven bounded variables with no constraints,
+evaluated in milliseconds (a DARE and an eigenvalue problem); optimistix has no bounded quasi-Newton, and
+the core's augmented Lagrangian (:func:`flapjax.optimize.solve`) would add its multiplier loop and
+compile for nothing. The radius is the constraint's own, so what the polish then sees
+is what was minimised.
 """
 
 from __future__ import annotations
