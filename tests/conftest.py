@@ -48,9 +48,6 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if any(item.get_closest_marker(m) for m in LANES):
             item.add_marker(pytest.mark.slow)
-    # The modules that build one heavy fixture and keep their tests on one worker (``xdist_group``) run first:
-    # collected in path order, the vehicle's ~4 min group started last and the other worker sat idle meanwhile.
-    items[:] = sorted(items, key=lambda item: item.get_closest_marker("xdist_group") is None)
     named = any(a.split("::")[0].endswith(".py") for a in config.args)
     if config.getoption("markexpr") or named or config.getoption("all_lanes"):
         return

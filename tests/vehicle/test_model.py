@@ -220,7 +220,7 @@ def test_multi_level_waveform():
         vh.VehicleParams(waveform="levels", level_count=3)
 
 
-@pytest.mark.slow
+@pytest.mark.study  # (25 s: the plain run's budget; the study lane runs it)
 def test_multi_level_map_reduces_to_two_levels():
     """The four-bar's Poincare map with 8 levels at V_d, ..., V_u equals the 2-level one, and by the chain
     rule the 2-level map's derivative in V_d (central differences) is the sum of dP/dV_d1..d4 (8 levels,

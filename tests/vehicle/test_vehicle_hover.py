@@ -132,7 +132,7 @@ def _check_plain_newton_at_a_design_box_corner(direct):
     np.testing.assert_allclose(np.asarray(z_pl), np.asarray(z_ls), atol=1e-9)
 
 
-@pytest.mark.slow
+@pytest.mark.study  # (65 s: the plain run's budget; the study lane runs it, beside the co-designs' own checks)
 def test_codesign_chain_power_and_derivatives(direct):
     """The vehicle co-design's hover chain (:mod:`flapjax.design.vehicle`): it solves each design's cycle by
     Newton on the host over one compiled wingbeat and hands back the implicit-function-theorem derivative
