@@ -130,6 +130,8 @@ def document(doc: dict) -> str:
 
 TABLES = {c: table_for(schema) for c, schema in SCHEMAS.items()}
 docs = st.sampled_from(sorted(SCHEMAS)).flatmap(lambda c: st.tuples(st.just(c), TABLES[c]))
+pytestmark = pytest.mark.xdist_group("fuzz_config")  # COUNT is per process: the file's tests on one worker
+
 COUNT = {"n": 0, "ok": 0}
 
 

@@ -69,6 +69,7 @@ def _rel(J, Jfd):
     return float(np.max(np.max(np.abs(J - Jfd), axis=0) / np.max(np.abs(Jfd), axis=0)))
 
 
+@pytest.mark.slow  # (the fast lane's 3-minute budget; the plain run keeps it)
 def test_jacobians_match_central_differences():
     y, A, B, st = poincare_jacobians(P, X_ASYM, U_ASYM)
     assert int(st) == 0 and A.shape == (12, 12) and B.shape == (12, 6)
@@ -89,6 +90,7 @@ def test_jacobians_match_central_differences():
     np.testing.assert_allclose(np.asarray(A)[:, :3], np.eye(12)[:, :3], atol=1e-12)
 
 
+@pytest.mark.slow  # (the fast lane's 3-minute budget; the plain run keeps it)
 def test_work_energy_theorem():
     """Motor work + aerodynamic work = change of mechanical energy over one wingbeat."""
     from flapjax.hover import kinetic_energy, potential_energy

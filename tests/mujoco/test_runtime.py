@@ -56,7 +56,8 @@ def test_state_maps_match_scipy():
                                rtol=1e-13, atol=1e-15)
 
 
-@pytest.mark.parametrize("friction", [0.0, pytest.param(2e-5, marks=pytest.mark.slow)])
+@pytest.mark.slow  # (the fast lane's 3-minute budget; tests/mujoco/test_free_dynamics.py holds MuJoCo there)
+@pytest.mark.parametrize("friction", [0.0, 2e-5])
 def test_driven_and_loaded_matches_flapjax(friction):
     """Motors on (an asymmetric cosine waveform), blade-element aerodynamics with passive pitch, stops,
     (and Coulomb friction): one wingbeat in MuJoCo (RK4, T / 2000) equals flapjax's integration of its

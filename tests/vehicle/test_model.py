@@ -29,6 +29,7 @@ def _bench_vehicle():
                             lumped_wing=w, lumped_air=table1().aero, aero="lumped", clamped=True)
 
 
+@pytest.mark.slow  # (the fast lane's 3-minute budget; the plain run keeps it)
 def test_clamped_lumped_reduces_to_eq11():
     """Periodic steady state under V = 6 cos(Omega t), started on the harmonic-balance state:
     stroke amplitude and mean lift equal harmonic balance and scipy DOP853 (rtol 1e-12) on eq. (11)
@@ -297,6 +298,7 @@ Y_FREE = jnp.zeros(18).at[3:8].set(jnp.array([0.05, -0.04, 0.03, -0.9, -0.8])).a
 STEPS = 1200
 
 
+@pytest.mark.slow  # (the fast lane's 3-minute budget; the plain run keeps it)
 def test_energy_balance_over_a_cycle():
     """Blade aero, free body, inductance, friction, gear loss and stops: int V i = copper + motor
     losses + gear loss - aero work + change of T + V + L i^2/2, per motor and in total, to 1e-8."""
