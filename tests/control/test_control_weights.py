@@ -28,6 +28,7 @@ def _system(n=4, m=2, seed=3):
     return A, B
 
 
+@pytest.mark.slow  # (the fast lane's 3-minute budget; the plain run keeps it)
 def test_objective_gradient_matches_fd_and_is_never_nan():
     A, B = _system()
     th = jnp.asarray(np.random.default_rng(0).normal(size=6) * 0.5)

@@ -84,7 +84,8 @@ def test_matches_slsqp_and_verifies(inner, equality):
         np.testing.assert_allclose(m.x, r.x, rtol=1e-9)
 
 
-@pytest.mark.parametrize("hessian", ["autodiff", pytest.param("central", marks=pytest.mark.slow)])
+@pytest.mark.slow  # (the fast lane's 3-minute budget; the plain run keeps it)
+@pytest.mark.parametrize("hessian", ["autodiff", "central"])
 def test_sensitivities_match_central_differences(hessian):
     """Envelope sensitivities against central differences of the optimum re-solved by KKT Newton, and an
     independent SLSQP re-solve; with ``polish_hessian="central"`` the polish and the re-solves are chord

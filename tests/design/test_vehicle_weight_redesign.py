@@ -30,6 +30,7 @@ def _map(seed=3):
     return A, rng.normal(size=(16, 6))
 
 
+@pytest.mark.slow  # (the fast lane's 3-minute budget; the plain run keeps it)
 def test_redesign_lowers_the_smooth_radius_at_a_held_physical_design(problem):
     A, B = _map()
     k = len(problem.setup.physical)

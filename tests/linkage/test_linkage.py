@@ -115,6 +115,7 @@ def test_j_design_against_scipy_and_quadrature_convergence():
     assert abs(float(L.j_design(LK, 32)) - j64) / j64 < 1e-12
 
 
+@pytest.mark.slow  # (the fast lane's 3-minute budget; the plain run keeps it)
 def test_j_design_gradient_matches_fd():
     Lv = jnp.array([1.0, 4.0, 1.6, 4.2])
     f = jax.jit(lambda v: L.j_design(L.make_linkage(v[0], v[1], v[2], v[3], 1.5)))
