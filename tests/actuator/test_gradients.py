@@ -86,7 +86,7 @@ def test_simulated_gradients(fhz, method, opts):
     _check(lambda x: fun(x, 6), _x0(6))
 
 
-@pytest.mark.slow
+@pytest.mark.study  # (25 s: the plain run's budget; the gradients themselves are checked above)
 def test_simulated_and_analytic_gradients_agree_at_natural_frequency():
     # Physics cross-check: at ω_n both paths give nearly the same sensitivities of lift.
     x0 = _x0(0)

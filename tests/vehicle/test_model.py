@@ -378,7 +378,7 @@ def test_scale_design_multiplies_spring_gear_and_span_only():
     assert all(bool(jnp.all(a == b)) for a, b in zip(jax.tree.leaves(same), jax.tree.leaves(FREE)))
 
 
-@pytest.mark.slow
+@pytest.mark.study  # (19 s: the plain run's budget; the study lane runs it)
 def test_stroke_and_current_are_evaluates():
     """stroke_and_current (what the co-design samples) equals evaluate's phi and current, direct drive and
     four-bar, with and without inductance."""
