@@ -146,7 +146,8 @@ def test_hinge_stiffness_design_is_the_shipped_hinged_vehicle():
 
 @pytest.mark.study
 def test_hinge_stiffness_codesign_ends_at_a_verified_interior_minimum(tmp_path):
-    """``flapjax design configs/vehicle_design_hinge_stiffness.toml`` end to end (the command takes 8.5 min; under the suite's -O0 XLA flags over 16 min): a verified KKT
+    """``flapjax design configs/vehicle_design_hinge_stiffness.toml`` end to end (the command takes 8.5 min;
+    under the suite's -O0 XLA flags over 16 min): a verified KKT
     point with no constraint active, its sensitivities against central differences of the re-solved optimum, and,
     independently of the polish, the re-solved hover power 2 % either side of the optimum stiffness is higher."""
     import jax.numpy as jnp
