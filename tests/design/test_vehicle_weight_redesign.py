@@ -41,6 +41,7 @@ def test_redesign_lowers_the_smooth_radius_at_a_held_physical_design(problem):
     assert np.all((x_new[k:] >= lo) & (x_new[k:] <= hi))
     assert rep["spectral_radius_smooth_after"] < rep["spectral_radius_smooth_before"]
     assert rep["starts"] == 3 and rep["lqr_evaluations"] > 3
+    assert rep["model_evaluations"] == 0  # A and B given: no hover solve (one where it solves for them)
     # the value is the constraint's own: the smooth radius the problem's outputs use, at the new weights
     val, _, exact = _radius_and_gradient(problem, jnp.asarray(x_new), jnp.asarray(A), jnp.asarray(B))
     assert float(val) == pytest.approx(rep["spectral_radius_smooth_after"], rel=1e-12)

@@ -60,7 +60,8 @@ def redesign_weights(problem, x, *, A=None, B=None, random_starts: int = 6, seed
     Returns:
         ``(x_new, report)``: ``x`` with the best weights found (``x`` itself where none lowers the smooth radius),
         and a dict ``spectral_radius_smooth_before`` / ``_after``, ``spectral_radius_before`` / ``_after`` (exact),
-        ``weights`` (name -> log-weight), ``starts``, ``lqr_evaluations``, ``wall_s``.
+        ``weights`` (name -> log-weight), ``starts``, ``lqr_evaluations``, ``model_evaluations`` (the hover solves
+        for A and B: 1, or 0 where they were given), ``wall_s``.
     """
     from scipy.optimize import minimize
 
@@ -70,9 +71,10 @@ def redesign_weights(problem, x, *, A=None, B=None, random_starts: int = 6, seed
     x = np.asarray(x, np.float64)
     k = len(problem.setup.physical)
     lo, hi = np.asarray(problem.lower, np.float64)[k:], np.asarray(problem.upper, np.float64)[k:]
+    solves = 0
     if A is None or B is None:
         o = _outputs_at(problem, jnp.asarray(x))
-        A, B = o["A"], o["B"]
+        A, B, solves = o["A"], o["B"], 1
     A, B = jnp.asarray(A, jnp.float64), jnp.asarray(B, jnp.float64)
     count = [0]
 
@@ -96,5 +98,5 @@ def redesign_weights(problem, x, *, A=None, B=None, random_starts: int = 6, seed
     report = {"spectral_radius_smooth_before": rho0, "spectral_radius_smooth_after": best,
               "spectral_radius_before": exact(x[k:]), "spectral_radius_after": exact(best_w),
               "weights": {n: float(v) for n, v in zip(problem.weight_names, best_w)}, "starts": len(starts),
-              "lqr_evaluations": count[0], "wall_s": time.perf_counter() - t0}
+              "lqr_evaluations": count[0], "model_evaluations": solves, "wall_s": time.perf_counter() - t0}
     return np.concatenate([x[:k], best_w]), report

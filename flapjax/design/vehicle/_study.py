@@ -89,13 +89,14 @@ def _redesign_and_solve(problem, res, s):
         x_w, rd = redesign_weights(problem, res.x, seed=int(s["seed"]) + j)
         reports.append(rd)
         if not rd["spectral_radius_smooth_after"] < rd["spectral_radius_smooth_before"] * (1.0 - 1e-6):
+            res = dataclasses.replace(res, evaluations=res.evaluations + rd["model_evaluations"])
             break
         last = j == n
         info(f"vehicle co-design: LQR weights re-designed at the optimum's physical design ({rd['starts']} starts, "
              f"{rd['lqr_evaluations']} LQR evaluations, {rd['wall_s']:.1f} s): smooth spectral radius "
              f"{rd['spectral_radius_smooth_before']:.4f} -> {rd['spectral_radius_smooth_after']:.4f}; "
              + ("the polish starts there" if last else "solving again"))
-        res = dataclasses.replace(res, wall_s=res.wall_s + rd["wall_s"])
+        res = dataclasses.replace(res, wall_s=res.wall_s + rd["wall_s"], evaluations=res.evaluations + rd["model_evaluations"])
         if last:
             x_polish = x_w
             break
@@ -110,7 +111,7 @@ def _redesign_and_solve(problem, res, s):
 def _polish_start(problem, res, x_w, s):
     """The AL result ``res`` moved to ``x_w`` (its physical design with re-designed LQR weights) for the polish: the
     spectral radius's AL multiplier, which belonged to the AL's weights, is reset where the re-design took the radius
-    out of the polish's active margin (``polish_active``)."""
+    out of the polish's active margin (``polish_active``). Its one evaluation at ``x_w`` is counted."""
     x_w = np.asarray(x_w, np.float64)
     u_w = np.asarray(problem.to_u(jnp.asarray(x_w)))
     mult = np.asarray(res.multipliers, np.float64).copy()
@@ -118,7 +119,7 @@ def _polish_start(problem, res, x_w, s):
     if c < -float(s["polish_active"]):
         mult[list(problem.inequality_names).index("spectral_radius")] = 0.0
     return dataclasses.replace(res, u=u_w, x=x_w, design={v: float(x_w[j]) for j, v in enumerate(problem.variables)},
-                               multipliers=mult)
+                               multipliers=mult, evaluations=res.evaluations + 1)  # the evaluation above
 
 
 def _resonant_spring(p, f_hz):
