@@ -60,6 +60,8 @@ def test_hinge_design_config_resolves_in_si():
      "design.variables.wing_r2"),
     ('[hinge]\nenabled = true\n[design.variables]\nhinge_stop_angle = [60.0, 95.0]\n', "design.variables.hinge_stop_angle"),
     ('[hinge]\nenabled = true\n[sweep.grid]\nspring_stiffness = [5e-3, 6e-3]\n', "sweep"),
+    ('[design.constraints]\npitch_margin_min = 4.0\n', "design.constraints.pitch_margin_min"),
+    ('[hinge]\nenabled = true\n[design.constraints]\npitch_margin_min = -1.0\n', "design.constraints.pitch_margin_min"),
 ])
 def test_hinge_design_config_refusals_name_the_key(tmp_path, text, key):
     from flapjax import design
@@ -89,12 +91,21 @@ def test_hinge_design_problem_variables_and_weight_groups():
     with pytest.raises(ValueError, match="beta"):
         vehicle_design_problem(p, (np.zeros(20), np.zeros(6), 1 / 18.0), steps=50, limits=limits,
                                variables={"wing.r2": (0.45, 0.6)})
+    # a pitch margin adds the ``pitch`` constraint, its limit entry the margin; without hinges it is refused
+    pm = vehicle_design_problem(p, (np.zeros(20), np.zeros(6), 1 / 18.0), steps=50,
+                                limits=dict(limits, pitch_margin=np.radians(4.0)), variables={"hinge.stiffness": (4e-4, 2e-3)})
+    assert pm.inequality_names[-1] == "pitch" and prob.inequality_names[-1] == "current"
+    assert float(pm.limits[-1]) == pytest.approx(np.radians(4.0), rel=1e-15) and len(pm.limits) == 5
+    rigid = vehicle_params_from_config(load_config("configs/vehicle_direct.toml"))
+    with pytest.raises(ValueError, match="pitch hinges"):
+        vehicle_design_problem(rigid, (np.zeros(16), np.zeros(6), 1 / 18.0), steps=50,
+                               limits=dict(limits, pitch_margin=0.07), variables={"gear.ratio": (8.0, 13.0)})
 
 
 @pytest.mark.study
 def test_hinged_chain_derivatives_in_the_hinge_and_r2_match_central_differences(tmp_path):
     """The co-design's hover chain on the hinged vehicle (2 blade elements, 60 steps per period, a beta
-    planform): its derivatives of the power, the stroke samples and the Jacobians A, B in the hinge's
+    planform): its derivatives of the power, the stroke and pitch samples and the Jacobians A, B in the hinge's
     stiffness, rest angle and stop angle and in r2 equal central differences of re-solved cycles (1e-5)."""
     from flapjax.design.vehicle._chain import _hover_chain
     from flapjax.design.vehicle._study import build_vehicle_design
@@ -112,13 +123,24 @@ def test_hinged_chain_derivatives_in_the_hinge_and_r2_match_central_differences(
     xp0 = jnp.asarray(prob.x0[:4])
     chain = lambda xp: _hover_chain(prob.setup, xp, fixed)  # noqa: E731
     J = jax.jacfwd(chain)(xp0)
+    # the sampled pitch (the pitch constraint's) is the cycle's pitch from the vertical plate, as the vehicle's own
+    # dense trajectory gives it at the same instants
+    from flapjax.vehicle import trajectory
+
+    o0 = chain(xp0)
+    T0 = float(o0["T"])
+    tr, st = trajectory(prob.setup.vehicle(xp0, fixed)[0], o0["y"], o0["u"], T0,
+                        jnp.linspace(0.0, 1.0, prob.setup.samples, endpoint=False) * T0, prob.setup.steps)
+    assert int(st) == 0
+    np.testing.assert_allclose(np.asarray(o0["pitch"]), np.asarray(tr["beta"]) - np.pi / 2, atol=1e-9)
+    assert np.max(np.abs(np.asarray(o0["pitch"]))) > 0.5  # a real pitch motion (tens of degrees), not zeros
     for j, h in enumerate((1e-4 * 7e-4, 1e-4, 1e-4, 1e-4 * 0.55)):
         lo, hi = np.asarray(xp0).copy(), np.asarray(xp0).copy()
         lo[j] -= h
         hi[j] += h
         o_hi, o_lo = chain(jnp.asarray(hi)), chain(jnp.asarray(lo))
         assert int(o_hi["status"]) == 0 and int(o_lo["status"]) == 0
-        for key in ("power", "A", "B", "phi"):
+        for key in ("power", "A", "B", "phi", "pitch"):
             fd = (np.asarray(o_hi[key]) - np.asarray(o_lo[key])) / (2 * h)
             scale = max(np.max(np.abs(fd)), 1e-12)
             np.testing.assert_allclose(np.asarray(J[key][..., j]), fd, atol=1e-5 * scale, err_msg=f"{key} {j}")

@@ -219,7 +219,8 @@ def _start(setup: _Setup, xp, fixed, y, u, T):
 
 def _beat(setup: _Setup, w):
     """One wingbeat from w (dense Tsit5, fixed steps): y(T), the electrical energy and force integrals, and
-    phi and the currents at ``samples`` times of the period; status."""
+    phi, the currents and the pitch from the vertical plate (zero without hinges) at ``samples`` times of the
+    period; status."""
     from ...vehicle import stroke_and_current, voltage
     from ...vehicle._wingbeat import _solve, _split
 
@@ -230,10 +231,13 @@ def _beat(setup: _Setup, w):
     I = _split(zT[n:])
 
     def at(t):  # not the whole field: its equations would be transformed again with this loop's
-        return stroke_and_current(p, sol.evaluate(t / T)[:n], voltage(p, t, u, T))
+        y_t = sol.evaluate(t / T)[:n]
+        phi_t, cur_t = stroke_and_current(p, y_t, voltage(p, t, u, T))
+        psi_t = y_t[8:10] - jnp.pi / 2 if p.hinge is not None else jnp.zeros(2)  # pitch from the vertical plate
+        return phi_t, cur_t, psi_t
 
-    phi, cur = jax.lax.map(at, jnp.linspace(0.0, 1.0, setup.samples, endpoint=False) * T)
-    return dict(y1=zT[:n], electrical=I["electrical"], force=I["force"], phi=phi, current=cur), st
+    phi, cur, psi = jax.lax.map(at, jnp.linspace(0.0, 1.0, setup.samples, endpoint=False) * T)
+    return dict(y1=zT[:n], electrical=I["electrical"], force=I["force"], phi=phi, current=cur, pitch=psi), st
 
 
 # An inner jit: the wingbeat's Python is traced once per process, then its jaxpr transformed
@@ -263,7 +267,8 @@ def _root_step(setup: _Setup, zeta, held):
         y0, u, T, xp, fixed = _split_w(setup, w_)
         p, _ = setup.vehicle(xp, fixed)
         return dict(r=(Fl["y1"] - y0 - crank_shift(p)) / state_scale(p, T), power=jnp.sum(Fl["electrical"]) / T,
-                    force_error=Fl["force"][2] / T - p.body.weight, y=y0, u=u, T=T, phi=Fl["phi"], current=Fl["current"])
+                    force_error=Fl["force"][2] / T - p.body.weight, y=y0, u=u, T=T, phi=Fl["phi"], current=Fl["current"],
+                    pitch=Fl["pitch"])
 
     y0, u, T, xp, fixed = _split_w(setup, w)
     p, _ = setup.vehicle(xp, fixed)
@@ -404,6 +409,10 @@ def _newton_from(setup: _Setup, xp, fixed, cycle, max_steps):
     return o, ok, steps
 
 
+_TRACKED = ("power", "force_error", "y", "u", "T", "phi", "current", "pitch")
+"""The chain's outputs whose total derivatives the implicit function theorem gives (A, B: :func:`_ab_tangents`)."""
+
+
 def _values_host(setup: _Setup, xp, fixed) -> dict:
     """The chain's outputs at a design (the keys of :func:`_shapes`; status NOT_CONVERGED where the Newton did not converge
     or the periodicity residual exceeds 1e-9, else the integrator's)."""
@@ -412,7 +421,7 @@ def _values_host(setup: _Setup, xp, fixed) -> dict:
 
 def _outputs(o, ok) -> dict:
     """The chain's outputs from the Newton's last iterate ``o`` (its :func:`_root_step` dict) and whether it converged."""
-    out = {k: o["out"][k] for k in ("power", "force_error", "y", "u", "T", "phi", "current")}
+    out = {k: o["out"][k] for k in _TRACKED}
     residual, st = _residual_status(o, ok)
     return dict(out, residual=np.float64(residual), A=o["A"], B=o["B"], status=np.float64(st))
 
@@ -438,7 +447,7 @@ def _jacobian_host(setup: _Setup, xp, fixed, V):
         S = np.full((n, V.shape[0]), np.nan)
     V = np.asarray(V)
     S = S @ V
-    JV = {k: d[k][..., :n] @ S + d[k][..., n:] @ V for k in ("power", "force_error", "y", "u", "T", "phi", "current")}
+    JV = {k: d[k][..., :n] @ S + d[k][..., n:] @ V for k in _TRACKED}
     dA, dB = _ab_program(setup.tangent_model, jnp.asarray(o["w"]), jnp.asarray(o["dw"][:, :n] @ S + o["dw"][:, n:] @ V))
     k = V.shape[1]
     JV.update(A=np.asarray(dA), B=np.asarray(dB), residual=np.zeros(k), status=np.zeros(k))
@@ -448,7 +457,7 @@ def _jacobian_host(setup: _Setup, xp, fixed, V):
 def _shapes(setup: _Setup, k=None):
     nu, s, n = setup.base.value.n_inputs, setup.samples, setup.n
     shapes = dict(power=(), force_error=(), residual=(), y=(n,), u=(nu,), T=(), A=(n, n), B=(n, nu), phi=(s, 2),
-                  current=(s, 2), status=())
+                  current=(s, 2), pitch=(s, 2), status=())
     out = {key: jax.ShapeDtypeStruct(v, jnp.float64) for key, v in shapes.items()}
     if k is None:
         return out

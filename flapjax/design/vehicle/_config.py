@@ -95,6 +95,9 @@ VEHICLE_DESIGN_SCHEMA = {
         "current_max": Field(float, None, unit="A", positive=True, doc="peak |i| (default: motor.current_max)"),
         "transmission_angle_min": Field(float, 30.0, unit="deg", si="rad", positive=True, max=89.0,
                                         doc="four-bar: transmission angle in [mu_min, 180 deg - mu_min]"),
+        "pitch_margin_min": Field(float, None, unit="deg", si="rad", nonnegative=True, max=45.0,
+                                  doc="pitch hinges: max |pitch from the vertical| <= stop angle - this margin over "
+                                      "the cycle (default: no such constraint)"),
     },
 }
 """The ``[design]`` table of a vehicle co-design."""
@@ -168,6 +171,9 @@ def _check(values, file):
             raise ConfigError(file, "design.variables.wing_r2", f"the beta planform takes r2 in [0.4, 0.7], got {b}")
         if b and key == "hinge_stop_angle" and not b[1] < np.pi / 2:
             raise ConfigError(file, "design.variables.hinge_stop_angle", "the stops must lie below 90 deg")
+    if values["design"]["constraints"]["pitch_margin_min"] is not None and not hinged:
+        raise ConfigError(file, "design.constraints.pitch_margin_min", "a margin of the pitch to its stops: set [hinge] "
+                          "enabled = true, or remove the key")
     if hinged and sweep_is_active(values["sweep"]):
         raise ConfigError(file, "sweep", "the design sweep takes the prescribed pitch so far: remove [sweep] or set "
                           "[hinge] enabled = false")

@@ -30,7 +30,9 @@ vehicle of :mod:`flapjax.vehicle`:
   <= rho_max), ``stroke`` (smooth max of |phi| over the cycle <= the stops), ``voltage`` (smooth max of
   the two motors' peak |V| <= V_max), ``current`` (smooth max of |i| over the cycle <= I_max), and for
   the four-bar ``transmission`` (the transmission angle in [mu_min, 180 deg - mu_min] over the crank
-  cycle, :func:`flapjax.linkage.transmission_angle_range` in closed form). The
+  cycle, :func:`flapjax.linkage.transmission_angle_range` in closed form), and with pitch hinges and a margin
+  given ``pitch`` (smooth max of |pitch from the vertical plate| over the cycle <= the design's stop angle
+  less the margin: the wing's pitch kept off its stops). The
   smooth maxima (log-sum-exp) bound the exact ones from above, so a feasible design is feasible
   exactly; the exact values are in :meth:`VehicleDesignProblem.info` and the spectral radius's in
   ``Evaluation.report``.
@@ -72,6 +74,7 @@ import numpy as np
 from ...compilation import FAST_COMPILE, program
 from ...optimize import AbstractProblem, Evaluation
 from ...status import Status
+from ...vehicle._control import weight_groups  # noqa: F401  (the vehicle's state layout; re-exported)
 from ._chain import _base_values, _Frozen, _hover_chain, _Setup  # noqa: F401  (_Frozen: tests)
 
 __all__ = ["PHYSICAL", "WEIGHT_GROUPS", "FIXED", "VEHICLE_CONSTRAINTS", "VehicleDesignProblem",
@@ -96,24 +99,6 @@ PHYSICAL = {
 LINEAR = ("hinge.rest_angle",)
 """The physical variables on a linear box scale (the others are positive and log-scaled)."""
 
-def weight_groups(n_inputs: int = 6, n_states: int = 16) -> dict:
-    """LQR log-weight groups: name -> indices into theta = (log q [n_states], log r [n_inputs]) of the scaled system.
-
-    The states are the vehicle's [q, q_dot], q = (body position 3, attitude 3, drive strokes 2) and, with
-    pitch hinges (``n_states = 20``), the two pitch angles (group ``lqr.q_pitch``). The inputs are (left,
-    right) halves whose last entry is the split-cycle sigma; the rest are voltages (amplitude and bias, or
-    the levels).
-    """
-    per, n = n_inputs // 2, n_states
-    nq = n // 2
-    volts = tuple(n + side * per + j for side in (0, 1) for j in range(per - 1))
-    groups = {"lqr.q_position": (0, 1, 2), "lqr.q_attitude": (3, 4, 5), "lqr.q_drive": (6, 7)}
-    if nq == 10:
-        groups["lqr.q_pitch"] = (8, 9)
-    return dict(groups, **{"lqr.q_rates": tuple(range(nq, n)), "lqr.r_voltage": volts,
-                           "lqr.r_split": (n + per - 1, n + n_inputs - 1)})
-
-
 WEIGHT_GROUPS = weight_groups(6)
 """The groups of six inputs (cosine waveform; levels with level_count = 2): :func:`weight_groups`."""
 
@@ -122,7 +107,9 @@ FIXED = ("body_mass", "air_density", "resistance", "torque_constant")
 
 VEHICLE_CONSTRAINTS = ("spectral_radius", "stroke", "voltage", "current")
 """The normalised inequality constraints, in order (limits: rho_max, stop angle [rad], V_max [V], I_max [A]);
-the four-bar adds ``transmission``: max |mu - 90 deg| over the crank cycle <= 90 deg - mu_min [rad]."""
+the four-bar adds ``transmission``: max |mu - 90 deg| over the crank cycle <= 90 deg - mu_min [rad]; wings on
+pitch hinges given a margin add ``pitch``: max |psi| over the cycle <= stop angle - margin [rad] (psi: the pitch from
+the vertical plate; the limit entry holds the margin)."""
 
 
 def expand_weights(w, n_inputs: int = 6, n_states: int = 16):
@@ -146,8 +133,8 @@ class VehicleDesignProblem(AbstractProblem):
 
     Fields:
         lower, upper: SI bounds of the variables [n] (physical first, then the LQR log-weights).
-        limits: [4] rho_max, stroke stop [rad], V_max [V], I_max [A] (:data:`VEHICLE_CONSTRAINTS`); the four-bar's
-            [5] adds 90 deg - mu_min [rad].
+        limits: [4] rho_max, stroke stop [rad], V_max [V], I_max [A] (:data:`VEHICLE_CONSTRAINTS`); then the
+            four-bar's 90 deg - mu_min [rad] and the hinged wings' pitch margin [rad] (:attr:`inequality_names`).
         body_mass [kg], air_density [kg/m^3], resistance [ohm], torque_constant [N m/A]: fixed parameters.
         setup: base vehicle, base cycle and numerics (static).
         x0: the base design [n] (start 0, static).
@@ -168,6 +155,7 @@ class VehicleDesignProblem(AbstractProblem):
     weight_names: tuple = eqx.field(static=True)
     rho_sharpness: float = eqx.field(static=True, default=200.0)
     peak_sharpness: float = eqx.field(static=True, default=200.0)
+    pitch_margin: bool = eqx.field(static=True, default=False)
 
     @property
     def variables(self):
@@ -187,8 +175,9 @@ class VehicleDesignProblem(AbstractProblem):
 
     @property
     def inequality_names(self):
-        """:data:`VEHICLE_CONSTRAINTS`, and ``transmission`` for the four-bar."""
-        return VEHICLE_CONSTRAINTS + (("transmission",) if self.setup.fourbar else ())
+        """:data:`VEHICLE_CONSTRAINTS`, ``transmission`` for the four-bar and ``pitch`` with a pitch margin."""
+        return (VEHICLE_CONSTRAINTS + (("transmission",) if self.setup.fourbar else ())
+                + (("pitch",) if self.pitch_margin else ()))
 
     equality_names = ()
     maximize = False
@@ -226,6 +215,7 @@ class VehicleDesignProblem(AbstractProblem):
         ph = _hover_chain(self.setup, x[:k], self.fixed())
         rho_s, (rho, lqr_st) = self.lqr_radius(x, ph["A"], ph["B"])
         lim = self.limits
+        lim_at = lim  # the limits at x (the pitch's: the design's stop angle less the margin)
         vpk = peak_voltage(self.setup.base.value, ph["u"])
         ks = self.peak_sharpness
         smooth = [rho_s / lim[0], _smax(jnp.abs(ph["phi"]) / lim[1], ks), _smax(vpk / lim[2], ks),
@@ -238,11 +228,16 @@ class VehicleDesignProblem(AbstractProblem):
             dev = jnp.stack([jnp.pi / 2 - mu_lo, mu_hi - jnp.pi / 2])
             smooth.append(_smax(dev / lim[4], ks))
             exact.append(jnp.max(dev))
+        if self.pitch_margin:  # |psi| <= stop - margin, the stop angle the design's (a variable or the base's)
+            psi_max = self.setup.vehicle(x[:k], self.fixed())[0].hinge.stop_angle_rad - lim[-1]
+            smooth.append(_smax(jnp.abs(ph["pitch"]) / psi_max, ks))
+            exact.append(jnp.max(jnp.abs(ph["pitch"])))
+            lim_at = lim.at[-1].set(psi_max)
         smooth, exact = jnp.stack(smooth), jnp.stack(exact)
         st = jnp.maximum(ph["status"].astype(jnp.int32), lqr_st.astype(jnp.int32))
         vals = jnp.concatenate([jnp.stack([ph["power"]]), smooth, exact])
         st = jnp.where(jnp.all(jnp.isfinite(vals)), st, jnp.maximum(st, jnp.int32(Status.UNSTABLE)))
-        return dict(ph, smooth=smooth, exact=exact, status=st, rho_smooth=rho_s)
+        return dict(ph, smooth=smooth, exact=exact, status=st, rho_smooth=rho_s, limits=lim_at)
 
     def evaluate(self, x) -> Evaluation:
         """Power [W], the four normalised constraints, status, and the exact spectral radius as report."""
@@ -255,7 +250,7 @@ class VehicleDesignProblem(AbstractProblem):
         from ...status import status_names
 
         o = jax.tree.map(np.asarray, _outputs_at(self, jnp.asarray(x, jnp.float64)))
-        lim = np.asarray(self.limits)
+        lim = np.asarray(o["limits"])
         extra = {}
         if self.setup.fourbar:
             extra = {"transmission_deviation_deg": float(np.degrees(o["exact"][4])),
@@ -265,9 +260,11 @@ class VehicleDesignProblem(AbstractProblem):
                 "voltage_peak_V": float(o["exact"][2]), "current_peak_A": float(o["exact"][3]),
                 "limits": {"spectral_radius": float(lim[0]), "stroke_deg": float(np.degrees(lim[1])),
                            "voltage_V": float(lim[2]), "current_A": float(lim[3]),
-                           **({"transmission_angle_min_deg": float(90.0 - np.degrees(lim[4]))} if self.setup.fourbar else {})},
+                           **({"transmission_angle_min_deg": float(90.0 - np.degrees(lim[4]))} if self.setup.fourbar else {}),
+                           **({"pitch_deg": float(np.degrees(lim[-1]))} if self.pitch_margin else {})},
                 "exact_margins": {n: float(o["exact"][i] / lim[i] - 1.0) for i, n in enumerate(self.inequality_names)},
                 "periodicity_residual": float(o["residual"]), "force_error_N": float(o["force_error"]),
+                **({"pitch_max_deg": float(np.degrees(o["exact"][-1]))} if self.pitch_margin else {}),
                 "frequency_hz": float(1.0 / o["T"]), "u_star": o["u"].tolist(), "y_star": o["y"].tolist(),
                 "status": status_names(np.reshape(o["status"], (1,)))[0]}
 
@@ -275,7 +272,8 @@ class VehicleDesignProblem(AbstractProblem):
 @program(compiler_options=FAST_COMPILE)  # a few calls per run: its compile is what counts
 def _outputs_at(problem: VehicleDesignProblem, x):
     o = problem.outputs(x)
-    return {k: o[k] for k in ("power", "exact", "rho_smooth", "residual", "force_error", "T", "u", "y", "status", "A", "B")}
+    return {k: o[k] for k in ("power", "exact", "rho_smooth", "residual", "force_error", "T", "u", "y", "status", "A", "B",
+                              "limits")}
 
 
 def sequential_weights(problem: VehicleDesignProblem, x, *, starts=4, steps=100, rounds=5, lr=0.1, bound=3.0, seed=0):
@@ -303,8 +301,9 @@ def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple | None =
         variables: {name in :data:`PHYSICAL`: (lower, upper)} (SI; frequency in Hz).
         weights: the LQR weight groups that are variables (keys of :func:`weight_groups` of the vehicle; default:
             all), each in [-bound, bound].
-        limits: {"spectral_radius", "stroke" [rad], "voltage" [V], "current" [A]}, and for the four-bar
-            "transmission_min" [rad] (mu_min).
+        limits: {"spectral_radius", "stroke" [rad], "voltage" [V], "current" [A]}, for the four-bar
+            "transmission_min" [rad] (mu_min), and for wings on pitch hinges optionally "pitch_margin" [rad] (the
+            ``pitch`` constraint: max |pitch from the vertical| <= stop angle - margin; absent or None: none).
         steps: Tsit5 steps per period; samples: points per cycle for the peaks; newton_steps, tol: the hover Newton.
         free: the hover solve's free control coordinates (default: the cosine waveform's at the given frequency,
             the levels waveform's with the frequency free).
@@ -323,6 +322,9 @@ def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple | None =
     for name in weights:
         if name not in groups:
             raise ValueError(f"unknown LQR weight group {name!r}; known: {list(groups)}")
+    margin = limits.get("pitch_margin")
+    if margin is not None and p.hinge is None:
+        raise ValueError("the pitch margin constrains wings on pitch hinges (VehicleParams.hinge)")
     if p.hinge is None and any(n.startswith("hinge.") for n in variables):
         raise ValueError("the hinge's variables need wings on pitch hinges (VehicleParams.hinge)")
     if "wing.r2" in variables and not hasattr(p.body.planform, "r2"):
@@ -345,8 +347,9 @@ def vehicle_design_problem(p, cycle, *, variables: dict, weights: tuple | None =
     return VehicleDesignProblem(
         lower=f(lo), upper=f(hi),
         limits=f([limits["spectral_radius"], limits["stroke"], limits["voltage"], limits["current"]]
-                 + ([np.pi / 2 - limits["transmission_min"]] if fourbar else [])),
+                 + ([np.pi / 2 - limits["transmission_min"]] if fourbar else [])
+                 + ([margin] if margin is not None else [])),
         body_mass=f(p.body.body_mass), air_density=f(p.body.air_density),
         resistance=f(p.drive.motor.resistance_ohm[0]), torque_constant=f(p.drive.motor.torque_constant_N_m_A[0]),
         x0=tuple(float(v) for v in x0), setup=setup, weight_names=tuple(weights), rho_sharpness=float(rho_sharpness),
-        peak_sharpness=float(peak_sharpness))
+        peak_sharpness=float(peak_sharpness), pitch_margin=margin is not None)

@@ -169,6 +169,8 @@ def build_vehicle_design(config=None, *, ahead: bool = False) -> dict:
                   current=cons["current_max"] if cons["current_max"] is not None else mo["current_max"])
     if fourbar:
         limits["transmission_min"] = cons["transmission_angle_min"]
+    if cons["pitch_margin_min"] is not None:
+        limits["pitch_margin"] = cons["pitch_margin_min"]
     u0, T0, free = initial_waveform(p, c)
     variables = {VARIABLE_NAMES[k]: tuple(v) for k, v in c["design"]["variables"].items() if v}
     weights = tuple(weight_groups(p.n_inputs, p.n_states)) if s["weights"] else ()
@@ -341,7 +343,7 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
         ``sensitivities``, ``evaluations``, ``wall_s``, ``status``, ``baseline_sequential``,
         ``baseline_derivative_free``, ``hover``, ``sensitivity_check``, ``random_starts``.
     """
-    from ._problem import WEIGHT_GROUPS, _outputs_at, sequential_weights, weight_groups
+    from ._problem import WEIGHT_GROUPS, _outputs_at, sequential_weights
 
     t_all = time.perf_counter()
     bar = stages("vehicle co-design", ("base vehicle", "sequential baseline", "co-design", "derivative-free baseline",
@@ -427,7 +429,7 @@ def run_vehicle_design(config=None, *, out=None) -> Study:
     x_opt = res.x
     o = _outputs_at(problem, jnp.asarray(x_opt))
     exact = np.asarray(o["exact"])
-    lim = np.asarray(problem.limits)
+    lim = np.asarray(o["limits"])
     hover = {"periodicity_residual": float(o["residual"]), "force_error_N": float(o["force_error"]),
              "frequency_hz": float(1.0 / o["T"]), "u_star": np.asarray(o["u"]).tolist()}
     constraints = {}
