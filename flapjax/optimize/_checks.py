@@ -178,9 +178,20 @@ def check_sensitivities(problem: AbstractProblem, result: Result, rel_step: floa
             "max_elasticity_error": max(els) if els else 0.0, "checked": len(els), "rel_step": rel_step}
 
 
+def _simplex(z0, step: float):
+    """The first simplex in z (u = (1 + sin z) / 2) with edges ``step`` in u along each axis (inward at the box)."""
+    u0 = 0.5 * (1.0 + np.sin(z0))
+    rows = [np.asarray(z0, np.float64)]
+    for i in range(u0.size):
+        u = u0.copy()
+        u[i] = u0[i] + step if u0[i] + step <= 1.0 else u0[i] - step
+        rows.append(np.arcsin(np.clip(2.0 * u - 1.0, -1.0, 1.0)))
+    return np.stack(rows)
+
+
 def nelder_mead(problem: AbstractProblem, u_starts, *, penalty: float = 100.0, max_evaluations: int = 4000,
                 xatol: float = 1e-10, fatol: float = 1e-14, scale: float = 1.0, adaptive: bool = False,
-                min_seconds: float = 0.0) -> dict:
+                min_seconds: float = 0.0, step: float | None = None, progress: str | None = None) -> dict:
     """The derivative-free baseline: scipy Nelder-Mead on the same problem.
 
     It moves z with u = (1 + sin z)/2 (the box kept exactly) and minimises the exact
@@ -192,6 +203,13 @@ def nelder_mead(problem: AbstractProblem, u_starts, *, penalty: float = 100.0, m
     ``max_evaluations`` included, until the time is spent. So a method compared with this baseline on
     "the same or less wall time and evaluations" gives it ``max_evaluations`` = its own count and
     ``min_seconds`` = its own wall time.
+
+    Simplex. SciPy's default first simplex (5 % of each nonzero coordinate, 2.5e-4 where it is zero: the box's
+    middle is z = 0) suits a start inside the box; ``step`` (box coordinates, a fraction of each variable's range)
+    makes it ``u_0 + step e_i`` instead (``u_0 - step e_i`` where that leaves the box), for a search that must move
+    far from its start.
+
+    ``progress``: a description for a progress bar over the evaluations (default: none).
 
     Returns:
         ``{"objective", "design", "u", "violation", "evaluations", "wall_s", "best",
@@ -213,6 +231,9 @@ def nelder_mead(problem: AbstractProblem, u_starts, *, penalty: float = 100.0, m
     z0s = np.arcsin(np.clip(2.0 * np.asarray(u_starts) - 1.0, -1.0, 1.0))
     merit(jnp.asarray(z0s[0]))  # compile outside the timing
     runs, restarts = [], 0
+    from ..progress import progress as _bar
+
+    bar = _bar(total=int(max_evaluations) * len(z0s), desc=progress, unit="eval", disable=progress is None)
     t0 = time.perf_counter()
     for j, z0 in enumerate(z0s):
         hist, best_z = [], [np.asarray(z0, np.float64), np.inf]
@@ -220,6 +241,7 @@ def nelder_mead(problem: AbstractProblem, u_starts, *, penalty: float = 100.0, m
         def fun(z):
             v = float(merit(np.asarray(z, np.float64))[0])  # a NumPy argument: no device_put op per call
             hist.append(v)
+            bar.update(1)
             if v < best_z[1]:
                 best_z[0], best_z[1] = np.array(z, np.float64), v
             return v
@@ -234,9 +256,10 @@ def nelder_mead(problem: AbstractProblem, u_starts, *, penalty: float = 100.0, m
                 left = max(50, int(max_evaluations) // 10)
             elif left <= 0:
                 break
+            simplex = None if step is None or nfev else _simplex(z, float(step))
             sol = scipy.optimize.minimize(fun, z, method="Nelder-Mead",
                                           options=dict(xatol=xatol, fatol=fatol, maxfev=left, maxiter=left,
-                                                       adaptive=adaptive))
+                                                       adaptive=adaptive, initial_simplex=simplex))
             nfev, message, z = nfev + int(sol.nfev), str(sol.message), best_z[0]
             if not more_time() and (sol.success or nfev >= int(max_evaluations)):
                 break
@@ -244,6 +267,7 @@ def nelder_mead(problem: AbstractProblem, u_starts, *, penalty: float = 100.0, m
         _, F, viol = merit(jnp.asarray(z))
         runs.append(dict(u=0.5 * (1 + np.sin(z)), objective=float(F), violation=float(viol), evaluations=nfev,
                          history=np.minimum.accumulate(np.asarray(hist)), message=message))
+    bar.close()
     wall = time.perf_counter() - t0
     viols = np.array([r["violation"] for r in runs])
     score = np.array([sign * r["objective"] if r["violation"] <= 1e-6 else np.inf for r in runs])
