@@ -42,6 +42,7 @@ from ._weights import (
     weight_problem,
     weights_from_theta,
 )
+from ._recovery import RecoveryWeights, tune_recovery_weights
 from ._config import CONTROL_TABLES, KIND, control_schema, load_config
 from ._study import PERTURBATIONS, README_FILES, STATE_NAMES, U_NAMES, limit_cycle, run
 
@@ -49,6 +50,7 @@ __all__ = ["LQRResult", "dare", "dlqr", "riccati_residual", "stein_solve", "smoo
            "spectral_radius", "INFEASIBLE_PENALTY", "UNBOUNDED_BOX", "WEIGHT_FORMS", "FlightSpec", "flight_spec",
            "n_weights", "nonsmooth_options", "top_multiplicity", "LQRWeights", "WeightDesign", "design_weights",
            "lqr_gain", "lqr_objective", "reduce_system", "reduction", "scale_system", "unscale_gain",
-           "weight_baseline", "weight_options", "weight_problem", "weights_from_theta", "PERTURBATIONS",
+           "weight_baseline", "weight_options", "weight_problem", "weights_from_theta", "RecoveryWeights",
+           "tune_recovery_weights", "PERTURBATIONS",
            "CONTROL_TABLES", "KIND", "control_schema", "load_config",
            "README_FILES", "STATE_NAMES", "U_NAMES", "limit_cycle", "run"]

@@ -41,8 +41,8 @@ from ..orbit import NEUTRAL_STATES, neutral_directions
 from ._map import SIGMA_RANGE, VehicleMap, clip_inputs, controls_to_u, crank_shift, state_scale, u_to_controls
 from ._hover import (CONTROL_NAMES, FREE_DEFAULT, LEVEL_CONTROL_NAMES, VehicleLimitCycle, find_vehicle_limit_cycle,
                      limit_cycle_guess, peak_voltage, vehicle_floquet, vehicle_jacobians, hover_solution, hover_power)
-from ._control import (RECOVERY_PERTURBATIONS, input_scale, stabilizability, vehicle_closed_loop, vehicle_lqr,
-                       vehicle_recovery_metrics)
+from ._control import (RECOVERY_PERTURBATIONS, input_scale, recovery_groups, recovery_states, stabilizability,
+                       tune_vehicle_weights, vehicle_closed_loop, vehicle_lqr, vehicle_recovery_metrics, weight_groups)
 from ._config import KIND, load_config, vehicle_params_from_config
 from ._study import README_FILES, STATE_NAMES, initial_waveform, pitch_report, run, state_names
 from ._mjcf import to_mjcf
@@ -65,7 +65,7 @@ __all__ = [
     "find_vehicle_limit_cycle", "limit_cycle_guess", "vehicle_jacobians", "vehicle_floquet", "hover_solution", "hover_power",
     # control
     "RECOVERY_PERTURBATIONS", "input_scale", "clip_inputs", "stabilizability", "vehicle_lqr", "vehicle_closed_loop",
-    "vehicle_recovery_metrics",
+    "vehicle_recovery_metrics", "weight_groups", "recovery_groups", "recovery_states", "tune_vehicle_weights",
     # config and study
     "KIND", "load_config", "vehicle_params_from_config", "README_FILES", "STATE_NAMES", "state_names", "pitch_report",
     "initial_waveform", "run",

@@ -105,6 +105,14 @@ _TABLES = {
         "period_input": Field(bool, False, doc="the waveform period is one more per-wingbeat input (T_k = T - K_T dy)"),
         "period_change_max": Field(float, 0.2, positive=True, max=0.5,
                                    doc="|T_k / T - 1| <= this in the closed loop (with period_input)"),
+        "log_weights": Field(list, [], allow_empty=True,
+                             doc="given log-weights of the scaled system, log q (one per state) then log r (one per "
+                                 "input, the period last with period_input): their gain, no design ([]: designed)"),
+        "tune_evaluations": Field(int, 0, nonnegative=True, max=100_000,
+                                  doc="Nelder-Mead evaluations tuning the weights on the nonlinear recoveries' settle "
+                                      "time, from the designed or given ones (0: no tuning; each one closed-loop run)"),
+        "tune_bound": Field(float, 2.0, positive=True, doc="the tuning's box on each group's log-weight offset"),
+        "tune_wingbeats": Field(int, 30, positive=True, max=10_000, doc="wingbeats per tuning run"),
     },
     "recovery": {
         "wingbeats": Field(int, 40, positive=True, max=10_000, doc="closed-loop wingbeats per perturbation"),
@@ -175,6 +183,14 @@ def _check(values: dict, file) -> None:
     if values["motor"]["inductance"] != 0.0:
         raise ConfigError(file, "motor.inductance", "the hovering limit cycle is implemented without inductance: use 0")
     _check_hinge(values, file)
+    lw = values["lqr"]["log_weights"]
+    if lw:
+        wf = values["waveform"]
+        n_u = 2 * (int(wf["level_count"]) + 1) if values["drive"]["kind"] == "fourbar" else 6
+        n = (20 if values["hinge"]["enabled"] else 16) + n_u + (1 if values["lqr"]["period_input"] else 0)
+        if len(lw) != n or not all(isinstance(v, (int, float)) and abs(v) < 50 for v in lw):
+            raise ConfigError(file, "lqr.log_weights", f"expected {n} numbers within +-50 (one per state, then one per "
+                                                      f"input), got {len(lw)}")
 
 
 def _check_hinge(values: dict, file) -> None:

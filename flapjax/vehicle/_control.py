@@ -33,7 +33,7 @@ from ..status import Status
 from ._map import VehicleMap
 from ..flight._model import VehicleParams
 
-__all__ = ["RECOVERY_PERTURBATIONS", "input_scale", "stabilizability", "vehicle_lqr", "vehicle_closed_loop",
+__all__ = ["RECOVERY_PERTURBATIONS", "weight_groups", "recovery_groups", "tune_vehicle_weights", "recovery_states", "input_scale", "stabilizability", "vehicle_lqr", "vehicle_closed_loop",
            "vehicle_recovery_metrics"]
 
 RECOVERY_PERTURBATIONS = {
@@ -42,6 +42,44 @@ RECOVERY_PERTURBATIONS = {
     "altitude": (2, "altitude offset z"),
 }
 """Perturbation name -> (state index, label) of the vehicle's recovery runs."""
+
+
+def weight_groups(n_inputs: int = 6, n_states: int = 16) -> dict:
+    """LQR log-weight groups: name -> indices into theta = (log q [n_states], log r [n_inputs]) of the scaled system.
+
+    The states are the vehicle's [q, q_dot], q = (body position 3, attitude 3, drive strokes 2) and, with
+    pitch hinges (``n_states = 20``), the two pitch angles (group ``lqr.q_pitch``). The inputs are (left,
+    right) halves whose last entry is the split-cycle sigma; the rest are voltages (amplitude and bias, or
+    the levels).
+    """
+    per, n = n_inputs // 2, n_states
+    nq = n // 2
+    volts = tuple(n + side * per + j for side in (0, 1) for j in range(per - 1))
+    groups = {"lqr.q_position": (0, 1, 2), "lqr.q_attitude": (3, 4, 5), "lqr.q_drive": (6, 7)}
+    if nq == 10:
+        groups["lqr.q_pitch"] = (8, 9)
+    return dict(groups, **{"lqr.q_rates": tuple(range(nq, n)), "lqr.r_voltage": volts,
+                           "lqr.r_split": (n + per - 1, n + n_inputs - 1)})
+
+
+def recovery_groups(n_inputs: int = 6, n_states: int = 16, period_input: bool = False) -> dict:
+    """The groups of :func:`weight_groups` with the rates split by kind (``lqr.q_rates_body``: the body's six,
+    ``lqr.q_rates_drive``: the strokes', ``lqr.q_rates_pitch``: the pitch angles', with hinges) and, with the period
+    as an input, its weight (``lqr.r_period``, last): the offsets :func:`tune_vehicle_weights` moves."""
+    g = weight_groups(n_inputs, n_states)
+    nq = n_states // 2
+    rates = {"lqr.q_rates_body": tuple(range(nq, nq + 6)), "lqr.q_rates_drive": (nq + 6, nq + 7)}
+    if nq == 10:
+        rates["lqr.q_rates_pitch"] = (nq + 8, nq + 9)
+    out = {}
+    for name, idx in g.items():
+        if name == "lqr.q_rates":
+            out.update(rates)
+        else:
+            out[name] = idx
+    if period_input:
+        out["lqr.r_period"] = (n_states + n_inputs,)
+    return out
 
 
 def input_scale(p: VehicleParams, period=None):
@@ -77,7 +115,7 @@ def stabilizability(A, B, tol: float = 1e-7) -> dict:
 
 def vehicle_lqr(A, B, sx, su, *, design: bool = True, starts: int = 4, steps: int = 100, rounds: int = 5,
                 lr: float = 0.1, bound: float = 3.0, seed: int = 0, method: str = "adam", screen: int = 256,
-                max_iter: int = 100) -> dict:
+                max_iter: int = 100, log_weights=None) -> dict:
     """LQR gain of the vehicle's per-wingbeat map, identity weights or designed weights.
 
     Arguments:
@@ -88,6 +126,7 @@ def vehicle_lqr(A, B, sx, su, *, design: bool = True, starts: int = 4, steps: in
         method: ``"adam"`` (the continuation, :func:`flapjax.control.weight_options`) or ``"nonsmooth"``
             (:func:`flapjax.control.nonsmooth_options`: ``screen`` screened log weights, BFGS with a weak
             Wolfe line search from the ``starts`` best for ``max_iter`` iterations, gradient sampling).
+        log_weights: given log-weights (log q [n], log r [m]) of the scaled system: their gain, no design.
 
     Returns:
         dict ``K`` [6, 16] (SI, u = u* - K (y - y*)), ``spectral_radius`` (max |eig(A - B K)|),
@@ -107,7 +146,13 @@ def vehicle_lqr(A, B, sx, su, *, design: bool = True, starts: int = 4, steps: in
     r0 = dlqr(At, Bt, np.eye(n), np.eye(m))
     rho0 = float(r0.spectral_radius)
     Kt, q, r, status = np.asarray(r0.K), np.ones(n), np.ones(m), Status(int(r0.status)).name.lower()
-    if design:
+    if log_weights is not None:
+        w = np.asarray(log_weights, float)
+        if w.shape != (n + m,):
+            raise ValueError(f"vehicle_lqr: {w.size} log-weights given, expected {n + m} ({n} states, {m} inputs)")
+        rg = dlqr(At, Bt, np.diag(np.exp(w[:n])), np.diag(np.exp(w[n:])))
+        Kt, q, r, status = np.asarray(rg.K), np.exp(w[:n]), np.exp(w[n:]), Status(int(rg.status)).name.lower()
+    elif design:
         problem = weight_problem(At, Bt, bound=bound)
         opts = (nonsmooth_options(problem, screen=screen, starts=starts, max_iter=max_iter, seed=seed)
                 if method == "nonsmooth" else
@@ -149,6 +194,45 @@ def vehicle_closed_loop(p: VehicleParams, y_star, u_star, T, K, Y0, n_beats: int
     for r in runs:
         r["u"], r["u_raw"] = r["u"][:, :m], r["u_raw"][:, :m]
     return runs
+
+
+def recovery_states(y_star, values: dict):
+    """The recoveries' initial states [3, n]: the cycle's state with each of :data:`RECOVERY_PERTURBATIONS` added
+    (sizes: the config's ``[recovery]`` table), in that order."""
+    rc = values["recovery"]
+    Y0 = np.repeat(np.asarray(y_star, float)[None], len(RECOVERY_PERTURBATIONS), axis=0)
+    for i, (name, (idx, _)) in enumerate(RECOVERY_PERTURBATIONS.items()):
+        Y0[i, idx] += rc[name]
+    return Y0
+
+
+def tune_vehicle_weights(p: VehicleParams, y_star, u_star, T, A, B, sx, su, theta0, values: dict, *, steps: int,
+                         evaluations: int, bound: float = 2.0, wingbeats: int = 30) -> dict:
+    """The LQR weights tuned on the vehicle's own nonlinear recoveries (:func:`flapjax.control.tune_recovery_weights`
+    on the :class:`VehicleMap`, the offsets of :func:`recovery_groups` from ``theta0``).
+
+    Arguments:
+        p, y_star, u_star, T: the vehicle and its cycle; A, B: the SI map (B with the period's column last when the
+            period is an input); sx, su: the scales; theta0: log-weights (log q, log r) of the scaled system to start
+            from; values: the config's values (``[recovery]`` sizes, the voltage and period limits);
+        steps: Tsit5 steps per wingbeat; evaluations, bound, wingbeats: the tuning's budget, box and run length.
+
+    Returns:
+        :func:`flapjax.control.tune_recovery_weights`'s dict with ``groups`` (the offsets' names).
+    """
+    from ..control import scale_system
+    from ..control._recovery import tune_recovery_weights
+
+    with_T = np.shape(B)[1] == len(u_star) + 1
+    f = lambda x: jnp.asarray(x, jnp.float64)  # noqa: E731
+    vmap_ = VehicleMap(p, int(steps), f(values["motor"]["voltage_max"]), f(values["lqr"]["period_change_max"]))
+    At, Bt = scale_system(A, B, sx, su)
+    groups = recovery_groups(p.n_inputs, p.n_states, with_T)
+    out = tune_recovery_weights(vmap_, At, Bt, sx, su, theta0, y_star, np.append(np.asarray(u_star, float), float(T)),
+                                recovery_states(y_star, values), groups, evaluations=int(evaluations), bound=float(bound),
+                                n_beats=int(wingbeats))
+    out["groups"] = list(groups)
+    return out
 
 
 def vehicle_recovery_metrics(run: dict, y_star, u_star, sx, su, *, fraction: float = 0.01) -> dict:

@@ -127,7 +127,10 @@ def run(config=None) -> Study:
         B = np.hstack([fl["B"], fl["B_period"][:, None]]) if with_T else fl["B"]
         lqr = vehicle_lqr(fl["A"], B, sx, su, design=cc["design"], starts=cc["starts"], steps=cc["steps"],
                           rounds=cc["rounds"], lr=cc["learning_rate"], bound=cc["log_weight_bound"], seed=cc["seed"],
-                          method=cc["method"], screen=cc["screen"], max_iter=cc["max_iterations"])
+                          method=cc["method"], screen=cc["screen"], max_iter=cc["max_iterations"],
+                          log_weights=cc["log_weights"] or None)
+        if cc["tune_evaluations"] and lqr["status"] == "ok":
+            lqr = _tuned(p, lc, fl["A"], B, sx, su, lqr, c, steps)
     bar.update(1)
     if lqr is not None and lqr["status"] == "ok":
         recovery, runs = _recoveries(p, lc, lqr["K"], sx, su, c, vmax, steps)
@@ -174,6 +177,32 @@ def run(config=None) -> Study:
                        "params": p})
 
 
+def _tuned(p, lc, A, B, sx, su, lqr: dict, values: dict, steps: int) -> dict:
+    """Stage 3's ``lqr.tune_evaluations``: the weights tuned on the nonlinear recoveries from the design's
+    (:func:`~flapjax.vehicle.tune_vehicle_weights`); the LQR's dict with the tuned gain where the tuning lowered
+    its objective, and its report as ``tuning`` either way."""
+    from ..progress import info
+    from ._control import tune_vehicle_weights
+
+    cc = values["lqr"]
+    theta0 = np.log(np.concatenate([lqr["q"], lqr["r"]]))
+    info(f"vehicle: tuning the LQR weights on the nonlinear recoveries ({cc['tune_evaluations']} evaluations, "
+         f"a few seconds each)")
+    t = tune_vehicle_weights(p, lc.y_star, lc.u_star, lc.period_s, A, B, sx, su, theta0, values, steps=steps,
+                             evaluations=cc["tune_evaluations"], bound=cc["tune_bound"], wingbeats=cc["tune_wingbeats"])
+    report = {k: t[k] for k in ("offsets", "groups", "beats_before", "beats_after", "objective_before",
+                                "objective_after", "evaluations", "wall_s", "status")}
+    info(f"vehicle: tuned weights {t['status']}: wingbeats to 1 % (pitch, roll, altitude) {t['beats_before']} -> "
+         f"{t['beats_after']} in {t['evaluations']} evaluations, {t['wall_s']:.0f} s")
+    if t["status"] != "ok":
+        return dict(lqr, tuning=report)
+    n = len(lqr["q"])
+    eig = np.linalg.eigvals(np.asarray(A) - np.asarray(B) @ t["K"])
+    rho = float(np.max(np.abs(eig)))
+    return dict(lqr, K=t["K"], q=np.exp(t["theta"][:n]), r=np.exp(t["theta"][n:]), eigenvalues=eig,
+                spectral_radius=rho, status="ok" if rho < 1.0 else "unstable", tuning=report)
+
+
 def _recoveries(p, lc, K, sx, su, values: dict, vmax: float, steps: int) -> tuple[list, dict]:
     """Stage 4: the closed-loop recoveries from each of :data:`RECOVERY_PERTURBATIONS`, in one batched run.
 
@@ -181,13 +210,11 @@ def _recoveries(p, lc, K, sx, su, values: dict, vmax: float, steps: int) -> tupl
         (the recovery entries with their statuses, the runs by perturbation name).
     """
     from ..status import Status
-    from ._control import RECOVERY_PERTURBATIONS, vehicle_closed_loop, vehicle_recovery_metrics
+    from ._control import RECOVERY_PERTURBATIONS, recovery_states, vehicle_closed_loop, vehicle_recovery_metrics
 
     rc = values["recovery"]
     names = list(RECOVERY_PERTURBATIONS)
-    Y0 = np.repeat(lc.y_star[None], len(names), axis=0)
-    for i, name in enumerate(names):
-        Y0[i, RECOVERY_PERTURBATIONS[name][0]] += rc[name]
+    Y0 = recovery_states(lc.y_star, values)
     sims = vehicle_closed_loop(p, lc.y_star, lc.u_star, lc.period_s, K, Y0, int(rc["wingbeats"]), vmax, steps=steps,
                                period_change_max=values["lqr"]["period_change_max"])
     recovery, runs = [], {}
@@ -253,6 +280,8 @@ def _result(p, lc, fl, lqr, recovery: list, values: dict, with_T: bool) -> dict:
             "K": lqr["K"] if lqr else None,
             "q": lqr["q"] if lqr else None,
             "r": lqr["r"] if lqr else None,
+            "log_weights": np.log(np.concatenate([lqr["q"], lqr["r"]])).tolist() if lqr else None,
+            "tuning": lqr.get("tuning") if lqr else None,
             "status": lqr["status"] if lqr else "not_run",
             "stabilizability": lqr["stabilizability"] if lqr else None,
             "closed_loop_eigenvalues": [[float(z.real), float(z.imag)] for z in lqr["eigenvalues"]] if lqr else [],
