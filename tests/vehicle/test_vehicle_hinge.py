@@ -1,5 +1,6 @@
 """The vehicle with its wings pitching on compliant hinges (configs/vehicle_direct_hinge.toml): config keys and
-refusals, and the energy balance of a free-flight wingbeat with the hinges' losses."""
+refusals, the energy balance of a free-flight wingbeat with the hinges' losses, and (study lane) the shipped
+vehicle's flight targets and its LQR weights as the recovery tuning gives them."""
 
 import jax
 import jax.numpy as jnp
@@ -36,6 +37,10 @@ def test_hinge_config_builds_the_plate_and_hinge_in_si():
      "wing_inertia.inertia"),
     ({"hinge": {"enabled": True}, "wing_inertia": {"center_of_mass": [37.5, 2.0]}}, "wing_inertia"),
     ({"hinge": {"stop_angle": 95.0}}, "hinge.stop_angle"),
+    ({"lqr": {"log_weights": [0.0] * 21}}, "lqr.log_weights"),  # 16 states and 6 inputs want 22: with the period, 23
+    ({"lqr": {"log_weights": [0.0] * 22, "period_input": True}}, "lqr.log_weights"),
+    ({"hinge": {"enabled": True}, "lqr": {"log_weights": [0.0] * 22}}, "lqr.log_weights"),  # 20 states
+    ({"lqr": {"tune_evaluations": -1}}, "lqr.tune_evaluations"),
 ])
 def test_hinge_config_refusals_name_the_key(table, key):
     with pytest.raises(ConfigError) as e:
@@ -184,3 +189,36 @@ def test_hover_power_and_floquet_gradients_in_the_hinge_and_r2_match_central_dif
     assert len(pick) >= 6 and max(abs(lam[j]) for j in pick) > 1.0  # the unstable pairs among them
     np.testing.assert_allclose(dP, fd_P, rtol=1e-5)
     np.testing.assert_allclose(d_abs, fd_abs, rtol=1e-5)
+
+
+@pytest.mark.study
+def test_shipped_hinged_vehicle_hovers_within_its_stops_and_recovers_in_20_wingbeats(tmp_path):
+    """``flapjax vehicle configs/vehicle_direct_hinge.toml``: the hover (periodicity residual <= 1e-9, |mean F_z - W|
+    <= 1e-6 N), the pitch inside its stops, rho < 1 over all 20 states, and the 5 deg pitch, 5 deg roll and 1 cm
+    altitude recoveries to 1 % within 20 wingbeats, none saturated (the issue's targets, not our own output)."""
+    s = vh.run(HINGE).summary
+    assert s["status"] == "ok", s["cause"]
+    assert s["periodicity_residual"] <= 1e-9 and abs(s["force_error_N"]) <= 1e-6
+    assert s["pitch"]["within_stops"] and max(s["pitch"]["pitch_max_deg"]) < s["pitch"]["stop_angle_deg"]
+    assert s["lqr"]["spectral_radius"] < 1.0 and len(s["x_names"]) == 20
+    rec = {r["perturbation"]: r for r in s["lqr"]["recovery"]}
+    assert set(rec) == {"pitch", "roll", "altitude"}
+    for name, r in rec.items():
+        assert r["status"] == "ok" and r["wingbeats_to_1pct"] <= 20 and not r["saturated"], (name, r)
+
+
+@pytest.mark.study
+def test_shipped_hinged_weights_are_the_recovery_tunings():
+    """The shipped log-weights are what the config gives with ``log_weights = []`` and ``tune_evaluations = 60``
+    (the spectral-radius design, then Nelder-Mead on the recoveries): the tuning lowers its objective, and the
+    weights it ends at are the shipped ones (to the 10 digits the file keeps)."""
+    from flapjax.config import load_toml
+
+    raw = load_toml(HINGE)
+    shipped = np.asarray(raw["lqr"]["log_weights"])
+    raw["lqr"] = dict(raw["lqr"], log_weights=[], tune_evaluations=60)
+    s = vh.run(raw).summary
+    t = s["lqr"]["tuning"]
+    assert t["status"] == "ok" and t["objective_after"] < t["objective_before"]
+    assert max(t["beats_after"]) <= 20 < max(t["beats_before"])
+    np.testing.assert_allclose(s["lqr"]["log_weights"], shipped, rtol=0, atol=1e-8)
