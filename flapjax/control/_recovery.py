@@ -5,9 +5,9 @@ linearised map. How many wingbeats a perturbation takes to fall to 1 % of its in
 quantity: a gain that moves the inputs hard makes the wings' own states (stroke and pitch angles and
 rates at the section) jump to many times the initial error on the first wingbeat, and that peak, not ρ,
 then sets the count; and at the 1 % level the nonlinear closed loop parts from its linear prediction
-(quadratic terms of a 5° perturbation are ~0.8 % of it). :class:`RecoveryWeights` therefore takes as its
-objective the nonlinear closed loop itself (:func:`flapjax.orbit.closed_loop`'s program, in the same
-trace): for log-weight offsets x on groups of states and inputs, θ = θ₀ + expand(x), the DARE gain
+(the quadratic terms of a 5° = 0.087 rad perturbation, ~0.087² ≈ 0.008, are nine times its 1 %).
+:class:`RecoveryWeights` therefore takes as its objective the nonlinear closed loop itself
+(:func:`flapjax.orbit.closed_loop`'s program, in the same trace): for log-weight offsets x on groups of states and inputs, θ = θ₀ + expand(x), the DARE gain
 (:func:`flapjax.control.dlqr`) on the scaled map, the recoveries from the given initial states, and per
 run the soft count of wingbeats whose scaled error e_k / e_0 lies at or above the fraction f,
 

@@ -33,7 +33,8 @@ from ..status import Status
 from ._map import VehicleMap
 from ..flight._model import VehicleParams
 
-__all__ = ["RECOVERY_PERTURBATIONS", "weight_groups", "recovery_groups", "tune_vehicle_weights", "recovery_states", "input_scale", "stabilizability", "vehicle_lqr", "vehicle_closed_loop",
+__all__ = ["RECOVERY_PERTURBATIONS", "weight_groups", "recovery_groups", "tune_vehicle_weights", "recovery_states",
+           "input_scale", "stabilizability", "vehicle_lqr", "vehicle_closed_loop",
            "vehicle_recovery_metrics"]
 
 RECOVERY_PERTURBATIONS = {
@@ -229,7 +230,8 @@ def tune_vehicle_weights(p: VehicleParams, y_star, u_star, T, A, B, sx, su, thet
     At, Bt = scale_system(A, B, sx, su)
     groups = recovery_groups(p.n_inputs, p.n_states, with_T)
     out = tune_recovery_weights(vmap_, At, Bt, sx, su, theta0, y_star, np.append(np.asarray(u_star, float), float(T)),
-                                recovery_states(y_star, values), groups, evaluations=int(evaluations), bound=float(bound),
+                                recovery_states(y_star, values), groups, evaluations=int(evaluations),
+                                bound=float(bound),
                                 n_beats=int(wingbeats))
     out["groups"] = list(groups)
     return out
