@@ -134,7 +134,7 @@ def test_hinged_chain_derivatives_in_the_hinge_and_r2_match_central_differences(
     assert int(st) == 0
     np.testing.assert_allclose(np.asarray(o0["pitch"]), np.asarray(tr["beta"]) - np.pi / 2, atol=1e-9)
     assert np.max(np.abs(np.asarray(o0["pitch"]))) > 0.5  # a real pitch motion (tens of degrees), not zeros
-    for j, h in enumerate((1e-4 * 7e-4, 1e-4, 1e-4, 1e-4 * 0.55)):
+    for j, h in enumerate((1e-4 * 7e-4, 1e-4, 3e-5, 1e-4 * 0.55)):  # the stop angle: its stiff contact curves B
         lo, hi = np.asarray(xp0).copy(), np.asarray(xp0).copy()
         lo[j] -= h
         hi[j] += h
@@ -142,7 +142,9 @@ def test_hinged_chain_derivatives_in_the_hinge_and_r2_match_central_differences(
         assert int(o_hi["status"]) == 0 and int(o_lo["status"]) == 0
         for key in ("power", "A", "B", "phi", "pitch"):
             fd = (np.asarray(o_hi[key]) - np.asarray(o_lo[key])) / (2 * h)
-            scale = max(np.max(np.abs(fd)), 1e-12)
+            # relative to the derivative, with a floor where it vanishes by symmetry (the power and its
+            # Jacobians in the rest angle at 0): there the differences are round-off, ~1e-16 |f| / h
+            scale = max(np.max(np.abs(fd)), 1e-9 * np.max(np.abs(np.asarray(o0[key]))) / h)
             np.testing.assert_allclose(np.asarray(J[key][..., j]), fd, atol=1e-5 * scale, err_msg=f"{key} {j}")
 
 
