@@ -2,7 +2,6 @@
 their refusals, and the hover chain's derivatives in the hinge's stiffness, rest angle and stop angle and in
 the planform's r2 against central differences of re-solved cycles."""
 
-import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -169,11 +168,11 @@ def test_hinge_stiffness_design_is_the_shipped_hinged_vehicle():
 
 
 @pytest.mark.study
-def test_hinge_stiffness_codesign_ends_at_a_verified_interior_minimum(tmp_path):
-    """``flapjax design configs/vehicle_design_hinge_stiffness.toml`` end to end (the command takes 8.5 min;
-    under the suite's -O0 XLA flags over 16 min): a verified KKT
-    point with no constraint active, its sensitivities against central differences of the re-solved optimum, and,
-    independently of the polish, the re-solved hover power 2 % either side of the optimum stiffness is higher."""
+def test_hinge_stiffness_codesign_ends_on_its_pitch_margin(tmp_path):
+    """``flapjax design configs/vehicle_design_hinge_stiffness.toml`` end to end (the command takes about 19 min
+    on 2 cores, its four sensitivity checks most of it): a verified KKT point on the active pitch margin, its
+    sensitivities against central differences of the re-solved optimum, and, independently of the polish, the
+    re-solved cycles 1 % either side: softer has less power but breaks the margin, stiffer keeps it at more power."""
     import jax.numpy as jnp
 
     from flapjax.design.vehicle import run_vehicle_design
@@ -182,10 +181,14 @@ def test_hinge_stiffness_codesign_ends_at_a_verified_interior_minimum(tmp_path):
     s = study.summary
     assert s["status"] == "ok" and s["verified"], s["cause"]
     assert s["optimum"]["polish"]["kkt_residual"] <= 1e-9
-    assert not any(c.get("active") for c in s["constraints"].values())
+    assert s["constraints"]["pitch"]["active"] and s["constraints"]["pitch"]["satisfied"]
+    assert [n for n, c in s["constraints"].items() if c.get("active")] == ["pitch"]
+    assert s["optimum"]["pitch_max_deg"] <= 70.0 - 4.0
     assert s["sensitivity_check"]["max_rel_error"] <= 1e-4
     k = s["design"]["hinge.stiffness"]
     prob = study.data["problem"]
-    P = [float(prob.evaluate(jnp.asarray([k * f])).objective) for f in (0.98, 1.0, 1.02)]
+    ev = [prob.evaluate(jnp.asarray([k * f])) for f in (0.99, 1.0, 1.01)]
+    P = [float(e.objective) for e in ev]
+    g = [float(e.inequality[list(prob.inequality_names).index("pitch")]) for e in ev]
     assert P[1] == pytest.approx(s["objective"]["optimum"], rel=1e-9)
-    assert P[0] > P[1] < P[2], P
+    assert P[0] < P[1] < P[2] and g[0] > 0.0 > g[2], (P, g)
