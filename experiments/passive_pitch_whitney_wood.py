@@ -207,7 +207,7 @@ def main():
                     help="stroke frequencies as fractions of the hinge's natural frequency (at 0.7 mN m/rad)")
     a = ap.parse_args()
     out = out_dir(a.out)
-    # the shipped hinged vehicle's plate and hinge (configs/vehicle_direct_hinge.toml), its hover stroke
+    # the shipped hinged vehicle's plate and hinge (configs/vehicle_direct_hinge.toml; its 0.7011 mN m/rad rounded to 0.7)
     plate = flight.WingInertia(0.2e-3, (37.5e-3, 2.25e-3), np.diag([93.75e-9, 7.9875e-9, 101.7375e-9]))
     hinge = flight.Hinge(stiffness_N_m_rad=7e-4, damping_N_m_s_rad=1e-7, stop_angle_rad=np.radians(70.0),
                          stop_stiffness_N_m_rad=0.2, stop_width_rad=np.radians(2.0))

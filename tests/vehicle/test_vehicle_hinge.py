@@ -17,7 +17,7 @@ HINGE = "configs/vehicle_direct_hinge.toml"
 def test_hinge_config_builds_the_plate_and_hinge_in_si():
     p = vh.vehicle_params_from_config(load("vehicle", HINGE))
     assert p.hinge is not None and p.n_states == 20
-    np.testing.assert_allclose(float(p.hinge.stiffness_N_m_rad), 7.0e-4, rtol=1e-15)
+    np.testing.assert_allclose(float(p.hinge.stiffness_N_m_rad), 7.011e-4, rtol=1e-15)
     np.testing.assert_allclose(float(p.hinge.stop_angle_rad), np.radians(70.0), rtol=1e-15)
     np.testing.assert_allclose(np.asarray(p.plate.com_m), [37.5e-3, 2.25e-3], rtol=1e-15)
     # g mm^2 -> kg m^2; a flat plate has I_zz = I_xx + I_yy
@@ -209,14 +209,14 @@ def test_shipped_hinged_vehicle_hovers_within_its_stops_and_recovers_in_20_wingb
 
 @pytest.mark.study
 def test_shipped_hinged_weights_are_the_recovery_tunings():
-    """The shipped log-weights are what the config gives with ``log_weights = []`` and ``tune_evaluations = 60``
+    """The shipped log-weights are what the config gives with ``log_weights = []`` and ``tune_evaluations = 120``
     (the spectral-radius design, then Nelder-Mead on the recoveries): the tuning lowers its objective, and the
     weights it ends at are the shipped ones (to the 10 digits the file keeps)."""
     from flapjax.config import load_toml
 
     raw = load_toml(HINGE)
     shipped = np.asarray(raw["lqr"]["log_weights"])
-    raw["lqr"] = dict(raw["lqr"], log_weights=[], tune_evaluations=60)
+    raw["lqr"] = dict(raw["lqr"], log_weights=[], tune_evaluations=120)
     s = vh.run(raw).summary
     t = s["lqr"]["tuning"]
     assert t["status"] == "ok" and t["objective_after"] < t["objective_before"]
