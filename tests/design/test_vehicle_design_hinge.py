@@ -86,7 +86,7 @@ def test_hinge_design_problem_variables_and_weight_groups():
                                   variables={"hinge.stiffness": (4e-4, 2e-3), "hinge.rest_angle": (-0.2, 0.2)})
     assert prob.variables[:2] == ("hinge.stiffness", "hinge.rest_angle") and "lqr.q_pitch" in prob.variables
     assert prob.log_scale[:2] == (True, False)
-    assert prob.x0[:2] == pytest.approx((7e-4, 0.0))
+    assert prob.x0[:2] == pytest.approx((7.011e-4, 0.0))  # the shipped hinge
     with pytest.raises(ValueError, match="beta"):
         vehicle_design_problem(p, (np.zeros(20), np.zeros(6), 1 / 18.0), steps=50, limits=limits,
                                variables={"wing.r2": (0.45, 0.6)})
