@@ -93,12 +93,12 @@ class RecoveryWeights(AbstractProblem):
 
     def runs(self, x):
         """The closed loop at ``x``: (ys [b, N+1, n], saturated [b, N], statuses [b, N], DARE status)."""
-        from ..orbit._closed_loop import _scan
+        from ..orbit import closed_loop_trace
 
         K, st = self.gain(x)
         if K.shape[0] < self.v_star.shape[0]:  # inputs the gain does not move (e.g. a held period): zero rows
             K = jnp.vstack([K, jnp.zeros((self.v_star.shape[0] - K.shape[0], K.shape[1]))])
-        ys, _, _, _, sats, sts = _scan.__wrapped__(self.wing_map, self.y_star, self.v_star, K, self.Y0, self.n_beats)
+        ys, _, _, _, sats, sts = closed_loop_trace(self.wing_map, self.y_star, self.v_star, K, self.Y0, self.n_beats)
         return ys, sats, sts, st
 
     def counts(self, x):

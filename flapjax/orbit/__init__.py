@@ -18,9 +18,9 @@ The per-wingbeat LQR (the DARE and the weight design for the smallest closed-loo
 from ._map import NEUTRAL_STATES, AbstractWingbeatMap
 from ._shooting import LineSearchNewton, Shooting, newton, solve_shooting
 from ._floquet import floquet_multipliers, neutral_directions
-from ._closed_loop import (RECOVERY_STATUSES, basin, closed_loop, linear_prediction_error, random_directions,
-                           recovery_metrics, scaled_error)
+from ._closed_loop import (RECOVERY_STATUSES, basin, closed_loop, closed_loop_trace, linear_prediction_error,
+                           random_directions, recovery_metrics, scaled_error)
 
 __all__ = ["AbstractWingbeatMap", "NEUTRAL_STATES", "Shooting", "LineSearchNewton", "newton", "solve_shooting",
-           "floquet_multipliers", "neutral_directions", "closed_loop", "recovery_metrics", "scaled_error",
+           "floquet_multipliers", "neutral_directions", "closed_loop", "closed_loop_trace", "recovery_metrics", "scaled_error",
            "linear_prediction_error", "basin", "random_directions", "RECOVERY_STATUSES"]

@@ -17,7 +17,7 @@ from ..compilation import program
 from ..status import Status, cut_runs
 from ._map import AbstractWingbeatMap
 
-__all__ = ["closed_loop", "recovery_metrics", "scaled_error", "linear_prediction_error", "basin",
+__all__ = ["closed_loop", "closed_loop_trace", "recovery_metrics", "scaled_error", "linear_prediction_error", "basin",
            "random_directions", "RECOVERY_STATUSES"]
 
 RECOVERY_STATUSES = ("ok", "saturated", "not_recovered")
@@ -46,6 +46,17 @@ def _scan(m: AbstractWingbeatMap, y_star, v_star, K, Y0, n_beats: int):
         return jnp.concatenate([y0[None], ys]), vs, vrs, dTs, sats, sts
 
     return jax.vmap(one)(Y0)
+
+
+def closed_loop_trace(m: AbstractWingbeatMap, y_star, v_star, K, Y0, n_beats: int):
+    """The closed loop of :func:`closed_loop` as a traceable function, for use inside another trace (an objective
+    over the gain K, e.g. :class:`flapjax.control.RecoveryWeights`): the same wingbeats, uncut and on arrays.
+
+    Returns:
+        (ys [b, N+1, n], v [b, N, m] applied, v_raw [b, N, m], period change [b, N], saturated [b, N], statuses
+        [b, N]: each wingbeat's, held after a failed one).
+    """
+    return _scan.__wrapped__(m, y_star, v_star, K, Y0, int(n_beats))
 
 
 def closed_loop(m: AbstractWingbeatMap, y_star, v_star, K, Y0, n_beats: int, *, parts: int | None = 1) -> list[dict]:
