@@ -211,7 +211,8 @@ def test_shipped_hinged_vehicle_hovers_within_its_stops_and_recovers_in_20_wingb
 def test_shipped_hinged_weights_are_the_recovery_tunings():
     """The shipped log-weights are what the config gives with ``log_weights = []`` and ``tune_evaluations = 120``
     (the spectral-radius design, then Nelder-Mead on the recoveries): the tuning lowers its objective, and the
-    weights it ends at are the shipped ones (to the 10 digits the file keeps)."""
+    weights it ends at are the shipped ones (to 1e-6: under the suite's -O0 XLA flags the same simplex path ends
+    3.8e-8 from the 10 digits the file keeps, which the command gave without them)."""
     from flapjax.config import load_toml
 
     raw = load_toml(HINGE)
@@ -221,4 +222,4 @@ def test_shipped_hinged_weights_are_the_recovery_tunings():
     t = s["lqr"]["tuning"]
     assert t["status"] == "ok" and t["objective_after"] < t["objective_before"]
     assert max(t["beats_after"]) <= 20 < max(t["beats_before"])
-    np.testing.assert_allclose(s["lqr"]["log_weights"], shipped, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(s["lqr"]["log_weights"], shipped, rtol=0, atol=1e-6)
