@@ -13,7 +13,7 @@ from pathlib import Path
 import math
 
 from ..config import Config, ConfigError, Field, Kind, load
-from ..flight._aero import LAWS, TableError, validate_table
+from ..flight._aero import LAWS, MovingCentreOfPressure, QuarterChord, RotationalDamping, TableError, validate_table
 from ..flight._body import HoverParams
 from ..flight._planform import PLANFORMS, PlanformError, validate_chord_table
 
@@ -81,6 +81,19 @@ SCHEMA = {
             "drag_offset": Field(float, 0.4, nonnegative=True, doc="sin2a: C_D0 of C_D = C_D0 + A_D (1 - cos 2a)"),
             "drag_amplitude": Field(float, 1.0, nonnegative=True, doc="sin2a: A_D"),
         },
+        "centre_of_pressure": Field(str, "quarter_chord", choices=("quarter_chord", "moving"),
+                                    doc="with pitch hinges: where each element's force acts, the quarter chord or "
+                                        "Dickinson et al. 1999's moving centre of pressure (`aero.moving`)"),
+        "moving": {
+            "offset": Field(float, 0.05, min=0.0, max=1.0,
+                            doc="moving centre of pressure: x_cp / c = offset + slope alpha / pi behind the leading edge"),
+            "slope": Field(float, 0.82, min=0.0, max=2.0, doc="moving centre of pressure: slope"),
+            "width": Field(float, 0.05, unit="rad", positive=True, max=0.5,
+                           doc="moving centre of pressure: tanh blend width around alpha = 90 deg"),
+        },
+        "rotational_damping": Field(float, 0.0, nonnegative=True, max=100.0,
+                                    doc="with pitch hinges: C_rd of the plate's rotational damping (Whitney & Wood "
+                                        "2010 use 5; 0: none)"),
         "table": {
             "alpha": Field(list, None, unit="deg", si="rad", min=0.0, max=math.pi,
                            doc="table law: angles of attack of the rows, increasing from 0 to 90 or 180 deg"),
@@ -150,6 +163,13 @@ def check_wing_and_law(values: dict, file=None) -> None:
                  validate_chord_table, PlanformError, file)
     _check_table(a["table"], ("alpha", "lift", "drag"), a["lift_law"] == "table", "aero.table",
                  'aero.lift_law = "table"', validate_table, TableError, file)
+    hinged = bool(values.get("hinge", {}).get("enabled", False))
+    for key, default in (("centre_of_pressure", "quarter_chord"), ("rotational_damping", 0.0)):
+        if a[key] != default and not hinged:
+            raise ConfigError(file, f"aero.{key}", "applies to wings on pitch hinges: set [hinge] enabled = true")
+    changed = [k for k, v in a["moving"].items() if v != SCHEMA["aero"]["moving"][k].default]
+    if a["centre_of_pressure"] != "moving" and changed:
+        raise ConfigError(file, f"aero.moving.{changed[0]}", 'used only with aero.centre_of_pressure = "moving"')
 
 
 def _check_table(table, keys, chosen, prefix, choice, validate, error, file):
@@ -262,6 +282,9 @@ def params_from_config(cfg) -> HoverParams:
         stroke_amplitude=w["stroke_amplitude"], wing_pitch=w["pitch"], air_density=a["air_density"],
         gravity=a["gravity"], n_segments=int(a["n_segments"]), pitch_smoothing=float(w["pitch_smoothing"]),
         lift_law=lift_law_from_config(a), planform=planform_from_config(w),
+        centre_of_pressure=(MovingCentreOfPressure(**a["moving"]) if a["centre_of_pressure"] == "moving"
+                            else QuarterChord()),
+        rotational_damping=RotationalDamping(a["rotational_damping"]) if a["rotational_damping"] > 0 else None,
     )
 
 

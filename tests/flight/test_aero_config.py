@@ -52,3 +52,34 @@ def test_vehicle_kind_checks_the_law_and_the_lumped_wing_takes_the_planforms_mom
     w = lumped_wing(c["wing"])
     m, S = c["wing"]["mass"], c["wing"]["length"]
     assert abs(float(w.r2_hat) - 0.55) < 1e-15 and abs(float(w.inertia_kg_m2) - m * S**2 / 3) < 1e-15 * m * S**2
+
+
+def test_config_selects_the_centre_of_pressure_and_the_rotational_damping_for_hinged_wings():
+    """``aero.centre_of_pressure``, ``aero.moving`` and ``aero.rotational_damping`` build the pitching loads'
+    options (SI, the given constants); without pitch hinges, or the moving table without its choice, each is
+    refused by its key."""
+    from flapjax.vehicle import vehicle_params_from_config
+
+    hinge = {"enabled": True, "stiffness": 7.0e-4}
+    c = load("hover", table={"hinge": hinge, "aero": {"centre_of_pressure": "moving", "moving": {"slope": 0.8},
+                                                      "rotational_damping": 5.0}})
+    p = params_from_config(c)
+    assert type(p.centre_of_pressure) is flight.MovingCentreOfPressure
+    assert (float(p.centre_of_pressure.offset), float(p.centre_of_pressure.slope)) == (0.05, 0.8)
+    assert float(p.rotational_damping.coefficient) == 5.0
+    # 45 deg: x_cp / c = 0.05 + 0.8 / 4 behind the leading edge (the fit; tanh blend 1 - 7e-14 away from 90 deg)
+    assert abs(float(p.centre_of_pressure.fraction(np.pi / 4)) - 0.25) < 1e-12
+    d = params_from_config(load("hover"))
+    assert type(d.centre_of_pressure) is flight.QuarterChord and d.rotational_damping is None
+    for kind, table, key in [("hover", {"aero": {"rotational_damping": 5.0}}, "aero.rotational_damping"),
+                             ("hover", {"aero": {"centre_of_pressure": "moving"}}, "aero.centre_of_pressure"),
+                             ("hover", {"hinge": hinge, "aero": {"moving": {"offset": 0.1}}}, "aero.moving.offset"),
+                             ("hover", {"hinge": hinge, "aero": {"rotational_damping": -1.0}}, "aero.rotational_damping"),
+                             ("hover", {"hinge": hinge, "aero": {"centre_of_pressure": "half_chord"}},
+                              "aero.centre_of_pressure"),
+                             ("vehicle", {"aero": {"centre_of_pressure": "moving"}}, "aero.centre_of_pressure")]:
+        with pytest.raises(ConfigError) as e:
+            load(kind, table=table)
+        assert e.value.key == key, (table, str(e.value))
+    pv = vehicle_params_from_config(load("vehicle", table={"hinge": hinge, "aero": {"rotational_damping": 5.0}}))
+    assert float(pv.body.rotational_damping.coefficient) == 5.0 and type(pv.body.centre_of_pressure) is flight.QuarterChord
