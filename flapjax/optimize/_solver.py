@@ -52,6 +52,9 @@ class SolverOptions(eqx.Module):
         lr, lr_final, lr_outer_decay: Adam step, decayed within a round from
             lr·lr_outer_decayᵏ to lr_final.
         inner_tol: L-BFGS gradient-norm tolerance.
+        inner_max_step: the L-BFGS step's largest length (Euclidean, in the sine-transformed coordinates,
+            before its line search; ``None``: uncapped): a trust cap for models whose evaluations far from
+            the last point are slow or fail (a hover Newton from a distant cycle).
         rho, rho_growth, rho_max, rho_shrink: penalty, its growth factor and cap; it grows
             when the violation did not fall below rho_shrink × the previous one.
         stop_when_feasible: stop the outer loop once the violation is below feasibility_tol.
@@ -97,6 +100,7 @@ class SolverOptions(eqx.Module):
     lr_final: float = eqx.field(static=True, default=2e-4)
     lr_outer_decay: float = eqx.field(static=True, default=0.6)
     inner_tol: float = eqx.field(static=True, default=1e-7)
+    inner_max_step: float | None = eqx.field(static=True, default=None)
     rho: float = eqx.field(static=True, default=10.0)
     rho_growth: float = eqx.field(static=True, default=5.0)
     rho_max: float = eqx.field(static=True, default=1e6)
@@ -184,7 +188,12 @@ def _lbfgs_round(problem, u, mult, rho, scale, best, opts, k_round=0, evals0=0):
         m, (_, ev) = _merit(problem, _to_u(z, opts), mult, rho, scale)
         return jnp.where(ev.status == Status.OK, m, jnp.inf)
 
-    opt = optax.lbfgs(linesearch=optax.scale_by_backtracking_linesearch(max_backtracking_steps=20, store_grad=True))
+    search = optax.scale_by_backtracking_linesearch(max_backtracking_steps=20, store_grad=True)
+    if opts.inner_max_step is None:
+        opt = optax.lbfgs(linesearch=search)
+    else:  # optax.lbfgs's chain with the step capped before its line search
+        opt = optax.chain(optax.scale_by_lbfgs(), optax.scale(-1.0), optax.clip_by_global_norm(opts.inner_max_step),
+                          search)
     z = _from_u(u, opts)
     v0, g0 = jax.value_and_grad(fun)(z)
 

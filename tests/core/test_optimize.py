@@ -398,3 +398,20 @@ def test_every_model_evaluation_is_counted(inner):
     out = jax.jit(lambda u0: one_start(p, u0, 1.0, opts))(jnp.asarray([0.3, 0.6]))
     jax.effects_barrier()
     assert int(out["evaluations"]) == len(_COUNT) > 3 * 8
+
+
+def test_lbfgs_step_cap_bounds_each_step_and_still_converges():
+    """``inner_max_step`` caps the L-BFGS step's length in the sine-transformed coordinates: one capped
+    iteration moves the start by at most the cap (uncapped, the same iteration moves further), and the capped
+    solve still ends at SLSQP's optimum."""
+    p = _problem(False)
+    z = lambda x: np.arcsin(np.clip(2.0 * np.asarray(p.to_u(jnp.asarray(x))) - 1.0, -1.0, 1.0))  # noqa: E731
+    one = dict(starts=1, inner_solver="lbfgs", outer=1, inner=1, polish=False)
+    z0 = z(p.initial())
+    free = solve(p, SolverOptions(**one), sensitivities=False)
+    capped = solve(p, SolverOptions(**one, inner_max_step=0.05), sensitivities=False)
+    assert np.linalg.norm(z(free.x) - z0) > 0.1
+    assert 0.0 < np.linalg.norm(z(capped.x) - z0) <= 0.05 * (1 + 1e-9)
+    r = solve(p, SolverOptions(starts=1, inner_solver="lbfgs", outer=10, inner=60, inner_max_step=0.05))
+    assert r.status == "ok" and r.verified
+    np.testing.assert_allclose(r.x, _scipy(p).x, rtol=1e-6, atol=1e-8)

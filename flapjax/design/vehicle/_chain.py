@@ -351,7 +351,8 @@ def _newton_host(setup: _Setup, xp, fixed, max_steps=None):
     :func:`flapjax.vehicle.hover_solution`; optimistix's Cauchy test: max |r| < tol where the step is below
     tol (1 + |z|)), with a backtracking Armijo line search on 0.5 |r|^2 (free where full steps decrease it, as
     the direct drive's do from the base cycle; what the four-bar needs, module docstring of
-    :mod:`flapjax.vehicle._hover`).
+    :mod:`flapjax.vehicle._hover`). It gives up where no step along the Newton direction, down to 1e-3 of
+    it, lowers |r| (a stall, where the next step would repeat this one).
 
     It starts from the nearest solved cycle (:func:`_warm_start`): ``setup.cycle`` or a design solved
     before, which a solver's next point usually lies close to (the four-bar's Newton took 10-20 steps from
@@ -405,6 +406,8 @@ def _newton_from(setup: _Setup, xp, fixed, cycle, max_steps):
             if f1 <= (1.0 - 2e-4 * t) * f0 or t < 1e-3:
                 break
             t *= 0.5
+        if not f1 < f0 and np.max(np.abs(r)) >= setup.tol:  # stalled: no step along dz lowers |r| (the next
+            break                                              # Newton step would repeat this one)
         z, o, steps = z + t * dz, o1, steps + 1
     return o, ok, steps
 

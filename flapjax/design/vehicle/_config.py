@@ -23,6 +23,10 @@ VEHICLE_DESIGN_SCHEMA = {
                                     "no random starts, derivative-free baseline of 3 evaluations (a smoke test), no polish or "
                                     "sensitivity check"),
     "starts": Field(int, 1, min=1, max=64, doc="multi-start count (start 0: the sequential design)"),
+    "max_step": Field(float, None, positive=True, max=10.0,
+                      doc="cap on each L-BFGS step's length in the solver's sine-transformed box coordinates "
+                          "(default: none): keeps its trial designs near the last one, whose hover cycle starts "
+                          "their Newton (a jump across the box can take minutes to fail)"),
     "seed": Field(int, 0, min=0, doc="seed of the random starts"),
     "start_spread": Field(float, 0.15, positive=True, doc="std of the starts around the base (box coordinates)"),
     "outer": Field(int, 3, min=1, max=100, doc="augmented-Lagrangian multiplier updates"),

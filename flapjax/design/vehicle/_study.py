@@ -59,6 +59,7 @@ def _options(s, *, starts=None, seed=None, spread="base"):
     return opt.SolverOptions(starts=int(starts or s["starts"]), seed=int(s["seed"] if seed is None else seed),
                              start_spread=s["start_spread"] if spread == "base" else spread, inner_solver="lbfgs",
                              outer=int(s["outer"]), inner=int(s["inner"]), polish=False, track_best=True,
+                             inner_max_step=None if s["max_step"] is None else float(s["max_step"]),
                              map_starts=not batched_lapack(),  # flapjax.linalg: the XLA:CPU switch
                              progress=True)  # seconds per evaluation: a line per L-BFGS step
 
@@ -281,7 +282,7 @@ def _sweep_study(cfg, problem, seq, sweep, limits, f0, steps, s, wall) -> Study:
 
 _SOLVER_ONLY = ("starts", "seed", "start_spread", "outer", "inner", "random_starts", "derivative_free_evaluations",
                 "check_sensitivities", "check_parameters", "polish", "polish_hessian", "polish_steps", "kkt_tol",
-                "weight_redesigns", "polish_active", "polish_bound_active", "polish_multipliers")
+                "weight_redesigns", "polish_active", "polish_bound_active", "polish_multipliers", "max_step")
 """``[design]`` keys that only steer the co-design's solver and checks: a vehicle sweep's designs do not depend on them."""
 
 
