@@ -47,9 +47,10 @@ def test_hinge_design_config_resolves_in_si():
     v = design.load_vehicle_design_config("configs/vehicle_design_hinge.toml").values
     dv = v["design"]["variables"]
     assert v["hinge"]["enabled"] and v["wing"]["planform"] == "beta"
-    np.testing.assert_allclose(dv["hinge_rest_angle"], np.radians([-15.0, 15.0]), rtol=1e-15)
-    np.testing.assert_allclose(dv["hinge_stop_angle"], np.radians([55.0, 85.0]), rtol=1e-15)
-    assert dv["hinge_stiffness"] == [4.0e-4, 2.0e-3] and dv["wing_r2"] == [0.45, 0.62]
+    np.testing.assert_allclose(dv["hinge_rest_angle"], np.radians([-10.0, 10.0]), rtol=1e-15)
+    np.testing.assert_allclose(dv["hinge_stop_angle"], np.radians([60.0, 85.0]), rtol=1e-15)
+    assert dv["hinge_stiffness"] == [4.0e-4, 1.5e-3] and dv["wing_r2"] == [0.45, 0.62]
+    np.testing.assert_allclose(v["design"]["constraints"]["pitch_margin_min"], np.radians(4.0), rtol=1e-15)
 
 
 @pytest.mark.parametrize("text, key", [
@@ -192,3 +193,35 @@ def test_hinge_stiffness_codesign_ends_on_its_pitch_margin(tmp_path):
     g = [float(e.inequality[list(prob.inequality_names).index("pitch")]) for e in ev]
     assert P[1] == pytest.approx(s["objective"]["optimum"], rel=1e-9)
     assert P[0] < P[1] < P[2] and g[0] > 0.0 > g[2], (P, g)
+
+
+@pytest.mark.study
+def test_full_hinge_codesign_is_a_verified_optimum_on_its_stroke_limit(tmp_path):
+    """``flapjax design configs/vehicle_design_hinge.toml`` end to end (the command takes about 15 min on 2 cores):
+    a verified KKT point with the stroke limit active and the stop angle and r2 at their upper bounds, its
+    sensitivities against central differences of the re-solved optimum, at or below the derivative-free
+    baseline's power; and, independently of the polish, the re-solved cycles 1 % either side in the stiffness:
+    the side with less power breaks the stroke limit."""
+    import jax.numpy as jnp
+
+    from flapjax.design.vehicle import run_vehicle_design
+
+    study = run_vehicle_design("configs/vehicle_design_hinge.toml", out=tmp_path)
+    s = study.summary
+    assert s["status"] == "ok" and s["verified"], s["cause"]
+    assert s["optimum"]["polish"]["kkt_residual"] <= 1e-9
+    active = [n for n, c in s["constraints"].items() if c.get("active")]
+    assert active == ["stroke", "bound:hinge.stop_angle", "bound:wing.r2"], active
+    assert s["optimum"]["pitch_max_deg"] <= 85.0 - 4.0
+    assert s["sensitivity_check"]["max_rel_error"] <= 1e-4
+    assert s["objective"]["optimum"] <= s["baseline_derivative_free"]["objective"] + 1e-9
+    prob = study.data["problem"]
+    x = np.array([s["design"][v] for v in prob.variables])
+    P, g = [], []
+    for f in (0.99, 1.0, 1.01):
+        ev = prob.evaluate(jnp.asarray(x * np.array([f, 1.0, 1.0, 1.0])))
+        P.append(float(ev.objective))
+        g.append(float(ev.inequality[list(prob.inequality_names).index("stroke")]))
+    assert P[1] == pytest.approx(s["objective"]["optimum"], rel=1e-9)
+    lower = 0 if P[0] < P[2] else 2
+    assert P[lower] < P[1] < P[2 - lower] and g[lower] > 0.0 > g[2 - lower], (P, g)
