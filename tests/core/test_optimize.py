@@ -400,6 +400,7 @@ def test_every_model_evaluation_is_counted(inner):
     assert int(out["evaluations"]) == len(_COUNT) > 3 * 8
 
 
+@pytest.mark.slow  # (as the other L-BFGS solves against SLSQP: the fast lane's 3-minute budget)
 def test_lbfgs_step_cap_bounds_each_step_and_still_converges():
     """``inner_max_step`` caps the L-BFGS step's length in the sine-transformed coordinates: one capped
     iteration moves the start by at most the cap (uncapped, the same iteration moves further), and the capped
