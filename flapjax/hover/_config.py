@@ -164,8 +164,8 @@ def check_wing_and_law(values: dict, file=None) -> None:
     _check_table(a["table"], ("alpha", "lift", "drag"), a["lift_law"] == "table", "aero.table",
                  'aero.lift_law = "table"', validate_table, TableError, file)
     hinged = bool(values.get("hinge", {}).get("enabled", False))
-    for key, default in (("centre_of_pressure", "quarter_chord"), ("rotational_damping", 0.0)):
-        if a[key] != default and not hinged:
+    for key in ("centre_of_pressure", "rotational_damping"):
+        if a[key] != SCHEMA["aero"][key].default and not hinged:
             raise ConfigError(file, f"aero.{key}", "applies to wings on pitch hinges: set [hinge] enabled = true")
     changed = [k for k, v in a["moving"].items() if v != SCHEMA["aero"]["moving"][k].default]
     if a["centre_of_pressure"] != "moving" and changed:
